@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import shapely
@@ -54,6 +55,11 @@ class FreeSpace:
     bucket_meta: np.ndarray  # (5,) float64: x0, y0, size, nbx, nby
     max_step_m: float
     start_xy: tuple[float, float]  # nearest point of the free region to the start
+
+    @cached_property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """(minx, miny, maxx, maxy) of the free region (x = east_m, y = north_m)."""
+        return tuple(float(v) for v in self.geometry.bounds)  # type: ignore[return-value]
 
     @property
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -246,6 +252,59 @@ def mirror_move(x0, y0, dx, dy, M, edges, bstart, bidx, bmeta):
     M[1, 0] = -M[1, 0]
     M[1, 1] = -M[1, 1]
     return x0, y0
+
+
+@njit(cache=True)
+def point_in_free(x, y, edges, bstart, bidx, bmeta):
+    """Where a point lies with respect to the free region: 1 strictly inside, 0 outside,
+    -1 on an edge (shapely's ``contains_xy`` is ``== 1``, ``intersects_xy`` is ``!= 0``).
+
+    Even-odd ray casting along the point's bucket row, towards the nearer end of the
+    row; each crossing is counted in the one bucket whose x-range holds it, so an edge
+    listed in several buckets counts once. Buckets list every edge whose bounding box
+    (plus a margin) meets them, so the point's own bucket holds every edge through it.
+    """
+    bsize = bmeta[2]
+    nbx = int(bmeta[3])
+    nby = int(bmeta[4])
+    i = int((x - bmeta[0]) // bsize)
+    j = int((y - bmeta[1]) // bsize)
+    if i < 0 or j < 0 or i >= nbx or j >= nby:
+        return 0
+    b = i * nby + j
+    for q in range(bstart[b], bstart[b + 1]):
+        k = bidx[q]
+        ax = edges[k, 0]
+        ay = edges[k, 1]
+        bx = edges[k, 2]
+        by = edges[k, 3]
+        if (
+            _side(ax, ay, bx, by, x, y) == 0.0
+            and min(ax, bx) <= x <= max(ax, bx)
+            and min(ay, by) <= y <= max(ay, by)
+        ):
+            return -1
+    right = nbx - 1 - i <= i
+    step = 1 if right else -1
+    end = nbx if right else -1
+    crossings = 0
+    for ib in range(i, end, step):
+        b = ib * nby + j
+        for q in range(bstart[b], bstart[b + 1]):
+            k = bidx[q]
+            ay = edges[k, 1]
+            by = edges[k, 3]
+            if (ay > y) == (by > y):
+                continue
+            ax = edges[k, 0]
+            bx = edges[k, 2]
+            xc = ax + (y - ay) * (bx - ax) / (by - ay)
+            if (xc <= x) if right else (xc >= x):
+                continue
+            home = min(max(int((xc - bmeta[0]) // bsize), 0), nbx - 1)
+            if home == ib:  # count each crossing once, in the bucket that holds it
+                crossings += 1
+    return 1 if crossings % 2 == 1 else 0
 
 
 def segment_is_free(fs: FreeSpace, x0: float, y0: float, x1: float, y1: float) -> bool:

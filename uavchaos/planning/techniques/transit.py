@@ -31,19 +31,20 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-import shapely
 from numba import njit
 
-from uavchaos.planning.freespace import FreeSpace, first_crossing, segment_is_free
+from uavchaos.planning.freespace import FreeSpace, first_crossing, point_in_free
 from uavchaos.systems import get_system
+from uavchaos.systems.dispatch import map_id, map_step
 
 #: Push-out distance of a point that entered an obstacle (thesis Sec. 5.2.2: fo = 0.1 m).
 PUSH_OUT_M = 0.1
 
 
 @njit(cache=True)
-def map_walk(step_fn, state, p, index, sign, step_m, x0, y0, m, out_x, out_y):
-    """Eq. 2.4: ``m`` iterations of a map as robot steps of ``step_m`` from (x0, y0).
+def map_walk(sid, state, p, index, sign, step_m, x0, y0, m, out_x, out_y):
+    """Eq. 2.4: ``m`` iterations of the map with id ``sid`` (:data:`MAP_IDS`) as robot
+    steps of ``step_m`` from (x0, y0).
 
     ``state`` is advanced in place. Returns False if the map orbit diverged.
     """
@@ -51,7 +52,7 @@ def map_walk(step_fn, state, p, index, sign, step_m, x0, y0, m, out_x, out_y):
     x = x0
     y = y0
     for k in range(m):
-        step_fn(state, p, nxt)
+        map_step(sid, state, p, nxt)
         for i in range(state.shape[0]):
             state[i] = nxt[i]
         s = state[index]
@@ -79,23 +80,147 @@ def first_blocked(xs, ys, edges, bstart, bidx, bmeta):
     return -1, -1, 0.0
 
 
+@njit(cache=True)
+def _line_into(sid, state, initial, p, index, sign, step_m, x0, y0, gx, gy):
+    """Steps 1-3 of the module doc, compiled (see :func:`chaotic_line`). ``sign`` 0 means
+    "toward" (see :class:`MapWalker`)."""
+    d = math.hypot(gx - x0, gy - y0)
+    m = max(1, int(math.ceil(d / step_m - 1e-9)))
+    if sign == 0.0:
+        sign = -1.0 if gx >= x0 else 1.0
+    xs = np.empty(m)
+    ys = np.empty(m)
+    if not map_walk(sid, state, p, index, sign, step_m, x0, y0, m, xs, ys):
+        state[:] = initial  # a diverged map orbit (never for Logistic r = 4): restart it
+        map_walk(sid, state, p, index, sign, step_m, x0, y0, m, xs, ys)
+    cx = gx - xs[m - 1]
+    cy = gy - ys[m - 1]
+    for k in range(m):
+        frac = (k + 1) / m  # linspace correction (eq. 4.2)
+        xs[k] = xs[k] + frac * cx
+        ys[k] = ys[k] + frac * cy
+    xs[m - 1] = gx
+    ys[m - 1] = gy
+    return xs, ys
+
+
+@njit(cache=True)
+def push_out(edges, edge, cx, cy, fo_m):
+    """Eq. 5.2: move a point on the free region's edge ``fo_m`` into the free side."""
+    ex = edges[edge, 2] - edges[edge, 0]
+    ey = edges[edge, 3] - edges[edge, 1]
+    L = math.hypot(ex, ey)
+    return cx - fo_m * ey / L, cy + fo_m * ex / L  # left normal = free side
+
+
+@njit(cache=True)
+def _append(buf, n, vals, count):
+    if n + count > buf.shape[0]:
+        grown = np.empty(max(2 * buf.shape[0], n + count))
+        grown[:n] = buf[:n]
+        buf = grown
+    buf[n : n + count] = vals[:count]
+    return buf
+
+
+@njit(cache=True)
+def transit_kernel(
+    sid, state, initial, p, index, sign, step_m, x0, y0, gx, gy, edges, bstart,
+    bidx, bmeta, hit_threshold, fo_m, max_points,
+):  # fmt: skip
+    """:func:`plan_transit` in one compiled call: returns (xs, ys, reached, hits)."""
+    out_x = np.empty(64)
+    out_y = np.empty(64)
+    n = 0
+    n_pts = 0
+    hits = 0
+    cx0 = x0
+    cy0 = y0
+    while True:
+        xs, ys = _line_into(sid, state, initial, p, index, sign, step_m, cx0, cy0, gx, gy)
+        m = xs.shape[0]
+        px = np.empty(m + 1)
+        py = np.empty(m + 1)
+        px[0] = cx0
+        py[0] = cy0
+        px[1:] = xs
+        py[1:] = ys
+        k, e, t = first_blocked(px, py, edges, bstart, bidx, bmeta)
+        if k < 0:
+            bad = -1
+            for q in range(m):  # belt and braces: a point on an edge
+                if point_in_free(xs[q], ys[q], edges, bstart, bidx, bmeta) != 1:
+                    bad = q
+                    break
+            if bad < 0:
+                out_x = _append(out_x, n, xs, m)
+                out_y = _append(out_y, n, ys, m)
+                n += m
+                return out_x[:n], out_y[:n], True, hits
+            k = bad + 1
+            e = -1
+        # keep the free part, push the crossing point out (eq. 5.2), rebuild from there
+        hits += 1
+        keep = k - 1
+        out_x = _append(out_x, n, xs, keep)
+        out_y = _append(out_y, n, ys, keep)
+        n += keep
+        lx = px[k - 1]
+        ly = py[k - 1]
+        if e >= 0:
+            ccx = lx + t * (px[k] - lx)
+            ccy = ly + t * (py[k] - ly)
+            qx, qy = push_out(edges, e, ccx, ccy, fo_m)
+            f, _ = first_crossing(lx, ly, qx, qy, edges, bstart, bidx, bmeta, -1)
+            if f < 0 and point_in_free(qx, qy, edges, bstart, bidx, bmeta) != 0:
+                pt = np.empty(1)
+                pt[0] = qx
+                out_x = _append(out_x, n, pt, 1)
+                pt[0] = qy
+                out_y = _append(out_y, n, pt, 1)
+                n += 1
+                keep += 1
+        n_pts += keep
+        if keep:
+            cx0 = out_x[n - 1]
+            cy0 = out_y[n - 1]
+        if hits >= hit_threshold or n_pts >= max_points:
+            return out_x[:n], out_y[:n], False, hits
+
+
+@njit(cache=True)
+def retime_kernel(xs, ys, x0, y0, t0_s, speed_mps):
+    """:func:`retime` compiled: (xs, ys, t) without the zero-length segments."""
+    n = xs.shape[0]
+    ox = np.empty(n)
+    oy = np.empty(n)
+    ot = np.empty(n)
+    k = 0
+    acc = 0.0
+    lx = x0
+    ly = y0
+    for q in range(n):
+        seg = math.hypot(xs[q] - lx, ys[q] - ly)
+        lx = xs[q]
+        ly = ys[q]
+        if seg > 1e-9:
+            acc += seg
+            ox[k] = xs[q]
+            oy[k] = ys[q]
+            ot[k] = t0_s + acc / speed_mps
+            k += 1
+    return ox[:k], oy[:k], ot[:k]
+
+
 def chaotic_line(
     walker: MapWalker, start_xy: tuple[float, float], goal_xy: tuple[float, float]
 ) -> tuple[np.ndarray, np.ndarray]:
     """Steps 1-3 above: the corrected chaotic line from ``start_xy`` to ``goal_xy``.
 
     Returns the points after the start (x = east, y = north); the last is the goal.
+    Advances the walker's map state.
     """
-    x0, y0 = start_xy
-    gx, gy = goal_xy
-    d = math.hypot(gx - x0, gy - y0)
-    m = max(1, int(math.ceil(d / walker.step_m - 1e-9)))
-    wx, wy = walker.walk(x0, y0, m, toward_east=gx >= x0)
-    frac = np.arange(1, m + 1) / m  # linspace correction (eq. 4.2)
-    xs = wx + frac * (gx - wx[-1])
-    ys = wy + frac * (gy - wy[-1])
-    xs[-1], ys[-1] = gx, gy
-    return xs, ys
+    return _line_into(*walker.kernel_args, *start_xy, *goal_xy)
 
 
 @dataclass
@@ -124,26 +249,13 @@ class MapWalker:
         self.state = np.asarray(self.state, dtype=np.float64).copy()
         self._initial = self.state.copy()
 
-    def walk(
-        self, x0: float, y0: float, m: int, toward_east: bool = True
-    ) -> tuple[np.ndarray, np.ndarray]:
-        if self.sign == "toward":
-            sign = -1.0 if toward_east else 1.0
-        else:
-            sign = float(self.sign)
-        out_x = np.empty(m)
-        out_y = np.empty(m)
-        ok = map_walk(
-            self._cls.step, self.state, self._p, self.index, sign, self.step_m, x0, y0, m,
-            out_x, out_y,
-        )  # fmt: skip
-        if not ok:  # a diverged map orbit (never for Logistic r = 4): restart it
-            self.state[:] = self._initial
-            map_walk(
-                self._cls.step, self.state, self._p, self.index, sign, self.step_m, x0, y0,
-                m, out_x, out_y,
-            )  # fmt: skip
-        return out_x, out_y
+    @property
+    def kernel_args(self) -> tuple:
+        """(map id, state, initial state, parameters, index, sign, step_m) as the
+        compiled kernels take them; sign 0.0 stands for ``"toward"``."""
+        sign = 0.0 if self.sign == "toward" else float(self.sign)
+        sid = map_id(self.system)
+        return (sid, self.state, self._initial, self._p, self.index, sign, self.step_m)
 
 
 def make_walker(
@@ -170,14 +282,6 @@ class TransitLeg:
     hits: int
 
 
-def push_out(fs: FreeSpace, edge: int, cx: float, cy: float, fo_m: float) -> tuple[float, float]:
-    """Eq. 5.2: move a point on the free region's edge ``fo_m`` into the free side."""
-    ax, ay, bx, by = fs.edges[edge]
-    ex, ey = bx - ax, by - ay
-    L = math.hypot(ex, ey)
-    return cx - fo_m * ey / L, cy + fo_m * ex / L  # left normal = free side
-
-
 def plan_transit(
     fs: FreeSpace,
     walker: MapWalker,
@@ -187,59 +291,22 @@ def plan_transit(
     fo_m: float = PUSH_OUT_M,
     max_points: int | None = None,
 ) -> TransitLeg:
-    """The chaotic line with the obstacle procedure of Sec. 5.2.2 (see module doc).
+    """The chaotic line with the obstacle procedure of Sec. 5.2.2 (see module doc), one
+    compiled call (:func:`transit_kernel`).
 
     The returned points exclude ``start_xy``; every segment from ``start_xy`` on lies in
     the free region. When the goal is not reached (``hit_threshold`` hits, or the point
     budget ``max_points`` is spent), the points flown until the last push-out are kept:
     the robot has flown them.
     """
-    edges, bstart, bidx, bmeta = fs.arrays
-    cur = (float(start_xy[0]), float(start_xy[1]))
-    out_x: list[np.ndarray] = []
-    out_y: list[np.ndarray] = []
-    n_pts = 0
-    hits = 0
     if max_points is None:
-        minx, miny, maxx, maxy = fs.geometry.bounds
+        minx, miny, maxx, maxy = fs.bounds
         max_points = int(20 * math.hypot(maxx - minx, maxy - miny) / walker.step_m) + 100
-    while True:
-        xs, ys = chaotic_line(walker, cur, goal_xy)
-        px = np.concatenate(([cur[0]], xs))
-        py = np.concatenate(([cur[1]], ys))
-        k, e, t = first_blocked(px, py, edges, bstart, bidx, bmeta)
-        if k < 0:
-            inside = shapely.contains_xy(fs.geometry, xs, ys)
-            if inside.all():
-                out_x.append(xs)
-                out_y.append(ys)
-                return _leg(out_x, out_y, True, hits)
-            k = int(np.argmin(inside)) + 1  # belt and braces: a point on an edge
-            e = -1
-        # keep the free part, push the crossing point out (eq. 5.2), rebuild from there
-        hits += 1
-        keep_x, keep_y = px[1:k], py[1:k]
-        lx, ly = px[k - 1], py[k - 1]
-        if e >= 0:
-            cx = lx + t * (px[k] - lx)
-            cy = ly + t * (py[k] - ly)
-            qx, qy = push_out(fs, e, cx, cy, fo_m)
-            if segment_is_free(fs, lx, ly, qx, qy):
-                keep_x = np.append(keep_x, qx)
-                keep_y = np.append(keep_y, qy)
-        out_x.append(keep_x)
-        out_y.append(keep_y)
-        n_pts += keep_x.shape[0]
-        if keep_x.shape[0]:
-            cur = (float(keep_x[-1]), float(keep_y[-1]))
-        if hits >= hit_threshold or n_pts >= max_points:
-            return _leg(out_x, out_y, False, hits)
-
-
-def _leg(out_x: list[np.ndarray], out_y: list[np.ndarray], reached: bool, hits: int) -> TransitLeg:
-    xs = np.concatenate(out_x) if out_x else np.empty(0)
-    ys = np.concatenate(out_y) if out_y else np.empty(0)
-    return TransitLeg(xs, ys, reached, hits)
+    xs, ys, reached, hits = transit_kernel(
+        *walker.kernel_args, float(start_xy[0]), float(start_xy[1]), float(goal_xy[0]),
+        float(goal_xy[1]), *fs.arrays, int(hit_threshold), float(fo_m), int(max_points),
+    )  # fmt: skip
+    return TransitLeg(xs, ys, bool(reached), int(hits))
 
 
 def retime(
@@ -249,13 +316,11 @@ def retime(
 
     Zero-length segments are dropped so that time stamps strictly increase.
     """
-    px = np.concatenate(([start_xy[0]], xs))
-    py = np.concatenate(([start_xy[1]], ys))
-    seg = np.hypot(np.diff(px), np.diff(py))
-    keep = seg > 1e-9
-    seg = seg[keep]
-    t = t0_s + np.cumsum(seg) / speed_mps
-    return xs[keep], ys[keep], t
+    return retime_kernel(
+        np.ascontiguousarray(xs, dtype=np.float64),
+        np.ascontiguousarray(ys, dtype=np.float64),
+        float(start_xy[0]), float(start_xy[1]), float(t0_s), float(speed_mps),
+    )  # fmt: skip
 
 
 def fly(planner, xs: np.ndarray, ys: np.ndarray, chunk: int = 256, phase: str = "transit"):

@@ -40,9 +40,9 @@ documented in docs/hybrid.md):
 from __future__ import annotations
 
 import math
-from collections.abc import Generator, Iterator
+from collections.abc import Generator, Iterator, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 import shapely
@@ -154,7 +154,7 @@ def rank_zones(
     skip_current: bool = True,
     full_density: float = 1.0,
     frontier: dict[str, Any] | None = None,
-) -> list[Candidate]:
+) -> Sequence[Candidate]:
     """The priority list ``l_zone`` (best first) for the robot's current position."""
     if policy == "auto":
         policy = "distance" if planner.env.obstacles else "density"
@@ -215,6 +215,32 @@ def rank_zones(
 _EIGHT = np.ones((3, 3), dtype=bool)
 
 
+class RankedRegions(Sequence[Candidate]):
+    """The compiled ranking (rows of label, goal east, goal north, distance, score) as a
+    read-only sequence of :class:`Candidate`, made one at a time (a transit usually
+    takes the first)."""
+
+    def __init__(self, rows: np.ndarray) -> None:
+        self._rows = rows
+
+    def __len__(self) -> int:
+        return int(self._rows.shape[0])
+
+    @overload
+    def __getitem__(self, i: int) -> Candidate: ...
+    @overload
+    def __getitem__(self, i: slice) -> list[Candidate]: ...
+    def __getitem__(self, i: int | slice) -> Candidate | list[Candidate]:
+        if isinstance(i, slice):
+            return [self[k] for k in range(*i.indices(len(self)))]
+        lab, gx, gy, dist, score = self._rows[i].tolist()  # IndexError past the end
+        return Candidate(int(lab), (gx, gy), 0.0, dist, score=score)
+
+    def __iter__(self) -> Iterator[Candidate]:
+        for i in range(len(self)):
+            yield self[i]
+
+
 class _Local:
     """A planner view whose grid is a window of the coverage map (see rank_regions)."""
 
@@ -260,6 +286,137 @@ def _best_cell_per_label(flat_l, key, valid, n_labels):
     return out
 
 
+@njit(cache=True)
+def _pow_like_numpy(x, p):
+    """``x ** p`` as numpy computes it for a float array and a scalar exponent (numpy
+    takes a fast path for these exponents), so the compiled ranking is bit-identical."""
+    if p == 0.0:
+        return 1.0
+    if p == 0.5:
+        return math.sqrt(x)
+    if p == 1.0:
+        return x
+    if p == 2.0:
+        return x * x
+    if p == -1.0:
+        return 1.0 / x
+    return x**p
+
+
+@njit(cache=True, inline="always")
+def _surely_farther(d2, best_d, far):
+    """True when a cell at squared distance ``d2`` certainly has a larger key than the
+    region's best so far (distance ``best_d``; ``far``: best_d >= min_goal_m), so its
+    exact ``hypot`` need not be computed. The 1e-12 margins dominate every rounding
+    (hypot and the squares are within a few 1e-16), so the choice is unchanged."""
+    if far:
+        return d2 > best_d * best_d * (1.0 + 1e-12)
+    return False
+
+
+@njit(cache=True)
+def nearest_regions(
+    free, covered, inside, ex, ny, x, y, i0, i1, j0, j1, min_cells, size_power, limit,
+    min_goal_m,
+):  # fmt: skip
+    """The ``goal="nearest"`` ranking of :func:`rank_regions` in one compiled pass over
+    the cells ``[i0, i1) x [j0, j1)`` of the grid (the window, or the whole map).
+
+    ``free``/``covered``: the grid's (nx, ny) masks; ``inside``, ``ex``, ``ny``: flat
+    per-cell arrays (in the free region, east and north of the centre). Connected regions
+    of uncovered free cells (8-neighbour) are numbered in raster order of their first
+    cell, as ``scipy.ndimage.label`` numbers them; each region's goal is its valid cell
+    nearest the robot among those at least ``min_goal_m`` away (else the nearest), ties
+    by raster order; regions are ranked by ``max(d, 1) / size ** size_power`` (stable),
+    regions under ``min_cells`` only when no larger one has a goal. Returns the top
+    ``limit`` as a (k, 5) array of rows (label, goal east, goal north, distance, score).
+    """
+    nyg = free.shape[1]
+    ff = free.ravel()
+    cf = covered.ravel()
+    wi = i1 - i0
+    wj = j1 - j0
+    W = wj + 2  # the window with a border of blocked cells, flat: no bounds checks
+    todo = np.zeros((wi + 2) * W, dtype=np.uint8)  # 1 = uncovered free, not yet labelled
+    for a in range(wi):
+        row = (i0 + a) * nyg + j0
+        base = (a + 1) * W + 1
+        for b in range(wj):
+            if ff[row + b] and not cf[row + b]:
+                todo[base + b] = 1
+    nbr = np.array([-W - 1, -W, -W + 1, -1, 1, W - 1, W, W + 1])
+    nbr_g = np.array([-nyg - 1, -nyg, -nyg + 1, -1, 1, nyg - 1, nyg, nyg + 1])
+    stack = np.empty(max(wi * wj, 1), dtype=np.int64)  # padded window index
+    stack_g = np.empty(max(wi * wj, 1), dtype=np.int64)  # the same cell in the grid
+    sizes = np.empty(wi * wj + 1, dtype=np.int64)
+    best_g = np.empty(wi * wj + 1, dtype=np.int64)  # grid index of the goal, or -1
+    n = 0
+    for a in range(wi):
+        for b in range(wj):
+            w = (a + 1) * W + b + 1  # raster order, as scipy numbers the regions
+            if todo[w] == 0:
+                continue
+            n += 1
+            size = 0
+            bc = -1  # best cell (padded index), its grid index and key
+            bg = -1
+            bk = 0.0
+            bd = 0.0
+            far = False
+            todo[w] = 0
+            stack[0] = w
+            stack_g[0] = (i0 + a) * nyg + j0 + b
+            top = 1
+            while top > 0:
+                top -= 1
+                c = stack[top]
+                g = stack_g[top]
+                size += 1
+                if inside[g]:
+                    dx = ex[g] - x
+                    dy = ny[g] - y
+                    if bc < 0 or not _surely_farther(dx * dx + dy * dy, bd, far):
+                        d = math.hypot(dx, dy)
+                        key = d if d >= min_goal_m else d + 1e6
+                        if bc < 0 or key < bk or (key == bk and c < bc):
+                            bc = c
+                            bg = g
+                            bk = key
+                            bd = d
+                            far = d >= min_goal_m
+                for k in range(8):
+                    q = c + nbr[k]
+                    if todo[q]:
+                        todo[q] = 0
+                        stack[top] = q
+                        stack_g[top] = g + nbr_g[k]
+                        top += 1
+            sizes[n] = size
+            best_g[n] = bg
+    any_big = False
+    for lab in range(1, n + 1):
+        if best_g[lab] >= 0 and sizes[lab] >= min_cells:
+            any_big = True
+            break
+    labs = np.empty(n, dtype=np.int64)
+    k = 0
+    for lab in range(1, n + 1):
+        if best_g[lab] >= 0 and (not any_big or sizes[lab] >= min_cells):
+            labs[k] = lab
+            k += 1
+    rows = np.empty((k, 5))
+    for r in range(k):
+        g = best_g[labs[r]]
+        d = math.hypot(ex[g] - x, ny[g] - y)
+        rows[r, 0] = labs[r]
+        rows[r, 1] = ex[g]
+        rows[r, 2] = ny[g]
+        rows[r, 3] = d
+        rows[r, 4] = max(d, 1.0) / _pow_like_numpy(float(sizes[labs[r]]), size_power)
+    order = np.argsort(rows[:, 4], kind="mergesort")[:limit]
+    return rows[order]
+
+
 def rank_regions(
     planner: Any,
     min_cells: int = 4,
@@ -271,7 +428,8 @@ def rank_regions(
     centres: tuple[np.ndarray, np.ndarray] | None = None,
     labels: tuple[np.ndarray, int] | None = None,
     window_m: float | None = None,
-) -> list[Candidate]:
+    compiled: bool = True,
+) -> Sequence[Candidate]:
     """Ours ("frontier"): connected regions of uncovered free cells (8-neighbour).
 
     ``goal="deepest"`` aims at each region's deepest cell (largest distance to any
@@ -282,7 +440,9 @@ def rank_regions(
     Best = smallest distance / size ** size_power; regions smaller than ``min_cells``
     only when no larger one is left. ``labels`` may pass a labelling of an earlier
     coverage map (regions only shrink): grouping and sizes are then slightly stale, but
-    every goal is still an uncovered cell now.
+    every goal is still an uncovered cell now. ``goal="nearest"`` without ``labels``
+    runs compiled (:func:`nearest_regions`, one pass); ``compiled=False`` runs the
+    reference below (scipy labelling, numpy ranking), which gives the same list.
     """
     grid = planner.grid
     x, y = float(planner.pos[0]), float(planner.pos[1])
@@ -292,6 +452,23 @@ def rank_regions(
     ex, ny = centres
     if inside is None:
         inside = shapely.contains_xy(planner.free_space.geometry, ex, ny)
+    if compiled and goal == "nearest" and labels is None:
+        nx, nyc = grid.shape
+        spans = [(0, nx, 0, nyc)]
+        if window_m is not None:
+            gx0, gy0 = grid.origin_xy
+            ci, cj = int((x - gx0) / grid.cell_m), int((y - gy0) / grid.cell_m)
+            w = int(math.ceil(window_m / grid.cell_m))
+            window = (max(ci - w, 0), min(ci + w + 1, nx), max(cj - w, 0), min(cj + w + 1, nyc))
+            spans.insert(0, window)
+        for i0, i1, j0, j1 in spans:
+            rows = nearest_regions(
+                grid.free, grid.covered, inside, ex, ny, x, y, i0, i1, j0, j1,
+                int(min_cells), float(size_power), int(limit), float(min_goal_m),
+            )  # fmt: skip
+            if rows.shape[0]:
+                return RankedRegions(rows)
+        return []
     unc = grid.free & ~grid.covered
     if window_m is not None:  # only the cells within window_m of the robot (speed)
         gx0, gy0 = grid.origin_xy
@@ -305,7 +482,7 @@ def rank_regions(
         sub = [a.reshape(grid.shape)[sl].ravel() for a in (ex, ny, inside)]
         local = rank_regions(
             _Local(planner, unc[sl]), min_cells, size_power, limit, goal, min_goal_m,
-            sub[2], (sub[0], sub[1]),
+            sub[2], (sub[0], sub[1]), compiled=False,
         )  # fmt: skip
         if local:
             return local
