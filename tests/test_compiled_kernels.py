@@ -316,7 +316,7 @@ _PRESETS_ZONING = ["50m-0obs", "50m-5obs", "100m-1obs", "200m-4obs"]
     coverage=st.one_of(st.none(), st.floats(0.0, 1.0)),
     rng_seed=st.integers(0, 2**32 - 1),
     min_cells=st.sampled_from([1, 4, 50]),
-    size_power=st.sampled_from([0.0, 0.5, 2.0]),
+    size_power=st.sampled_from([0.0, 0.5, 0.7, 2.0]),
     limit=st.sampled_from([1, 16]),
     min_goal_m=st.sampled_from([0.0, 2.0, 1000.0]),
     window_m=st.sampled_from([None, 5.0, 25.0]),
@@ -360,8 +360,7 @@ def test_nearest_regions_compiled_equals_reference(
 @pytest.mark.parametrize("size_power", [0.7, 0.3, 1.5])
 @pytest.mark.parametrize("preset", ["50m-5obs", "100m-1obs"])
 def test_nearest_regions_generic_size_power_same_ranking(preset: str, size_power: float) -> None:
-    """Exponents without a numpy fast path: same regions, goals and distances; scores
-    equal to a few ulps (see the exact test below)."""
+    """Exponents without a numpy fast path (scored with numpy's ``**``): identical."""
     p = _planner(preset, 1, 3)
     rng = np.random.default_rng(7)
     compared = 0
@@ -376,18 +375,13 @@ def test_nearest_regions_generic_size_power_same_ranking(preset: str, size_power
             assert [(c.zone, c.goal_xy, c.distance_m) for c in fast] == [
                 (c.zone, c.goal_xy, c.distance_m) for c in ref
             ]
-            np.testing.assert_allclose(
-                [c.score for c in fast], [c.score for c in ref], rtol=4e-16, atol=0
-            )
+            assert [c.score for c in fast] == [c.score for c in ref]
     assert compared > 20
 
 
-@pytest.mark.xfail(
-    reason="nearest_regions computes size ** p with libm pow; numpy's array power (SIMD "
-    "on AVX-512 builds) can differ in the last bit, e.g. 13.0 ** 0.7",
-    strict=False,
-)
 def test_nearest_regions_generic_size_power_bit_identical() -> None:
+    """numpy's array ``**`` (SIMD pow on AVX-512 builds) can differ from libm's pow in
+    the last bit (e.g. 13.0 ** 0.7): rank_regions scores such exponents with numpy."""
     p = _planner("50m-0obs", 0, 0)
     covered = np.ones(p.grid.covered.shape, dtype=bool)
     covered[10:23, 20] = False  # one region of 13 cells

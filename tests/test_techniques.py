@@ -203,3 +203,51 @@ def test_scaling_tied_to_sensor() -> None:
     planner = Planner(get_preset("50m-0obs"), sensor=Sensor(range_m=4.0), config=cfg)
     planner.techniques[0].on_start(planner)
     assert planner.time_scale == 4.0
+
+
+# ------------------------------------------------------- frontier search window ("auto")
+def test_auto_window_keeps_the_whole_map_up_to_65_cells_square() -> None:
+    from uavchaos.planning.techniques.zoning import AUTO_WINDOW_CELLS, auto_window_m
+
+    assert AUTO_WINDOW_CELLS == 32
+    assert auto_window_m((50, 50), 1.0) is None  # every 50 m thesis preset
+    assert auto_window_m((65, 65), 1.0) is None
+    assert auto_window_m((66, 65), 1.0) == 32.0
+    assert auto_window_m((200, 200), 0.5) == 16.0
+
+
+def _plan_bytes(preset: str, extra: dict, seed: int = 3) -> tuple[bytes, Planner]:
+    cfg = PlannerConfig(
+        system="arnold", transit="logistic", techniques=("orientation", "chase"), c=1.0,
+        seed=seed, block_steps=301, extra=extra,
+    )  # fmt: skip
+    p = Planner(get_preset(preset), config=cfg, stop=StopCondition(0.9, max_time_s=3000.0))
+    parts = [b.east_m.tobytes() + b.north_m.tobytes() + b.t_s.tobytes() for b in p.blocks()]
+    return b"".join(parts), p
+
+
+@pytest.mark.parametrize(
+    ("preset", "same_as"), [("50m-0obs", None), ("100m-1obs", 32.0), ("200m-4obs", 32.0)]
+)
+def test_auto_window_is_the_whole_map_or_a_32_m_window(preset: str, same_as) -> None:
+    auto, p = _plan_bytes(preset, {})
+    zoning = next(t for t in p.techniques if hasattr(t, "frontier"))
+    assert zoning.frontier["window_m"] == same_as
+    assert zoning.transits > 0
+    explicit, _ = _plan_bytes(preset, {"frontier_window_m": same_as})
+    assert auto == explicit
+    if same_as is not None:  # the window changes the plan on large maps
+        whole, _ = _plan_bytes(preset, {"frontier_window_m": "none"})
+        assert whole != auto
+
+
+@pytest.mark.parametrize("bad", [-1.0, 0, float("nan"), float("inf"), "wide", True, [25]])
+def test_a_bad_frontier_window_names_the_field(bad) -> None:
+    from uavchaos.errors import InvalidInputError
+
+    with pytest.raises(InvalidInputError) as err:
+        PlannerConfig(
+            system="arnold", transit="logistic", techniques=("chase",), c=1.0,
+            extra={"frontier_window_m": bad},
+        )  # fmt: skip
+    assert err.value.field == "planner.extra.frontier_window_m"

@@ -62,6 +62,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-run", action="store_true", help="report from the cache only")
     p.add_argument("--skip-speed", action="store_true", help="skip the hybrid speed check")
     p.add_argument(
+        "--speed-only", action="store_true", help="only the hybrid speed check (performance.md)"
+    )
+    p.add_argument(
+        "--window-check",
+        action="store_true",
+        help="only the whole-map vs windowed region search comparison (performance.md)",
+    )
+    p.add_argument(
         "--cache",
         default="out/bench_cache/thesis.pkl",
         help="file of finished runs (resume / regenerate the report); '' to disable",
@@ -667,37 +675,70 @@ def figures(rows, specs2, results, out_dir: Path) -> list[str]:
 
 
 _CHASE = {"frontier_goal": "nearest", "frontier_min_m": 2.0, "frontier_window_m": 25.0}
-SPEED_CONFIGS: list[tuple[str, dict[str, Any]]] = [
-    ("standard Arnold", {}),
-    ("thesis hybrid: orientation+zoning, c=0.65", {
+_LORENZ = {"system": "lorenz", "index": 3, "eps": 1e-2}
+
+#: (planner, the standard planner it is compared with, configuration). Every hybrid of
+#: the reports is here with its settings, plus the shipped defaults of our techniques
+#: and the whole-map region search (an opt-out of the automatic window).
+SPEED_CONFIGS: list[tuple[str, str, dict[str, Any]]] = [
+    ("standard Arnold", "standard Arnold", {}),
+    ("thesis hybrid: orientation+zoning, c=0.65", "standard Arnold", {
         "transit": "logistic", "techniques": ["orientation", "zoning"], "c": 0.65}),
-    ("thesis hybrid + scaling f=3", {
+    ("thesis hybrid + scaling f=3", "standard Arnold", {
         "transit": "logistic", "techniques": ["orientation", "zoning", "scaling"], "c": 0.65,
         "f": 3.0}),
-    ("ours: free-centroid, c=1, ni=501", {
+    ("ours: free-centroid, c=1, ni=501", "standard Arnold", {
         "transit": "logistic", "techniques": ["orientation", "zoning"], "c": 1.0,
         "block_steps": 501, "extra": {"zone_policy": "free-centroid"}}),
-    ("ours: frontier chase 5 legs (full map)", {
+    ("ours: frontier (defaults: deepest cell, auto window)", "standard Arnold", {
+        "transit": "logistic", "techniques": ["orientation", "frontier"], "c": 1.0}),
+    ("ours: chase (defaults: 30 legs, auto window)", "standard Arnold", {
+        "transit": "logistic", "techniques": ["orientation", "chase"], "c": 1.0}),
+    ("ours: frontier chase 5 legs (auto window)", "standard Arnold", {
         "transit": "logistic", "techniques": ["orientation", "frontier"], "c": 1.0,
         "block_steps": 301,
         "extra": {"frontier_chain": 5, "frontier_goal": "nearest", "frontier_min_m": 2.0}}),
-    ("ours: frontier chase 5 legs, 25 m window", {
+    ("ours: frontier chase 5 legs, 25 m window", "standard Arnold", {
         "transit": "logistic", "techniques": ["orientation", "frontier"], "c": 1.0,
         "block_steps": 301, "extra": {"frontier_chain": 5, **_CHASE}}),
-    ("ours: frontier chase 30 legs, 25 m window", {
+    ("ours: frontier chase 30 legs, 25 m window", "standard Arnold", {
         "transit": "logistic", "techniques": ["orientation", "frontier"], "c": 1.0,
         "block_steps": 301, "extra": {"frontier_chain": 30, **_CHASE}}),
-    ("ours: frontier chase 1000 legs, 25 m window", {
+    ("ours: frontier chase 1000 legs (auto window)", "standard Arnold", {
+        "transit": "logistic", "techniques": ["orientation", "frontier"], "c": 1.0,
+        "block_steps": 301,
+        "extra": {"frontier_chain": 1000, "frontier_goal": "nearest", "frontier_min_m": 1.5,
+                  "frontier_size_power": 0.0}}),
+    ("ours: frontier chase 1000 legs, 25 m window", "standard Arnold", {
         "transit": "logistic", "techniques": ["orientation", "frontier"], "c": 1.0,
         "block_steps": 301,
         "extra": {"frontier_chain": 1000, **_CHASE, "frontier_min_m": 1.5,
                   "frontier_size_power": 0.0}}),
+    ("opt-out: frontier chase 5 legs, whole map (window none)", "standard Arnold", {
+        "transit": "logistic", "techniques": ["orientation", "frontier"], "c": 1.0,
+        "block_steps": 301,
+        "extra": {"frontier_chain": 5, "frontier_goal": "nearest", "frontier_min_m": 2.0,
+                  "frontier_window_m": None}}),
+    ("standard Lorenz", "standard Lorenz", {**_LORENZ}),
+    ("thesis Lorenz-Henon: orientation+zoning, c=0.1", "standard Lorenz", {
+        **_LORENZ, "transit": "henon", "techniques": ["orientation", "zoning"], "c": 0.1}),
+    ("ours: Lorenz-Henon frontier chase 30 legs, ni=5001", "standard Lorenz", {
+        **_LORENZ, "transit": "henon", "techniques": ["orientation", "frontier"], "c": 1.0,
+        "block_steps": 5001,
+        "extra": {"frontier_chain": 30, "frontier_goal": "nearest", "frontier_min_m": 2.0}}),
 ]  # fmt: skip
+
+#: Simulated-time cap of one Lorenz speed-check run (the Lorenz planners need 1e5-6e5 s
+#: to 90 %, if ever; the rate per simulated second is what is compared). Arnold runs go
+#: to 90 % (capped at CAP_S).
+LORENZ_SPEED_CAP_S = 60_000.0
 
 
 def speed_check(presets: Sequence[str] = ("50m-0obs", "200m-0obs"), seeds=(1, 2, 3)) -> str:
-    """Wall time per simulated second of each planner to 90 %, one process, after a
-    warm-up, same seeds; configurations interleaved so that load changes hit all alike."""
+    """Wall time per simulated second of each planner to 90 % (Lorenz: at most
+    ``LORENZ_SPEED_CAP_S``), one
+    process, after a warm-up, same seeds; configurations interleaved so that load
+    changes hit all alike."""
     from uavchaos.planning.environment import get_preset
     from uavchaos.planning.planner import Planner, PlannerConfig
     from uavchaos.planning.types import StopCondition
@@ -705,44 +746,78 @@ def speed_check(presets: Sequence[str] = ("50m-0obs", "200m-0obs"), seeds=(1, 2,
     def once(preset: str, over: dict[str, Any], seed: int) -> tuple[float, float]:
         cfg = {"system": "arnold", "index": 3, **over}
         cfg["techniques"] = tuple(cfg.get("techniques", ()))
+        cap = LORENZ_SPEED_CAP_S if cfg["system"] == "lorenz" else CAP_S[int(preset.split("m")[0])]
         t0 = time.perf_counter()
         p = Planner(
             get_preset(preset),
             config=PlannerConfig(seed=seed, **cfg),
-            stop=StopCondition(0.9, max_time_s=CAP_S[int(preset.split("m")[0])]),
+            stop=StopCondition(0.9, max_time_s=cap),
         )
         for _ in p.blocks():
             pass
         return time.perf_counter() - t0, p.t_s
 
-    for _, over in SPEED_CONFIGS:  # warm-up (numba caches, imports)
+    for _, _, over in SPEED_CONFIGS:  # warm-up (numba caches, imports)
         once("50m-0obs", {**over}, 1)
     rows = []
+    worst: dict[bool, float] = {False: 0.0, True: 0.0}  # opt-out rows apart
     for preset in presets:
-        per: dict[str, list[float]] = {name: [] for name, _ in SPEED_CONFIGS}
+        per: dict[str, list[float]] = {name: [] for name, _, _ in SPEED_CONFIGS}
         for seed in seeds:
-            for name, over in SPEED_CONFIGS:
+            for name, _, over in SPEED_CONFIGS:
                 wall, sim = once(preset, over, seed)
                 per[name].append(wall / sim)
-        std = statistics.median(per["standard Arnold"])
-        for name, vals in per.items():
-            if not vals:
-                rows.append([preset, name, "not measured", "-"])
-                continue
-            m = statistics.median(vals)
-            rows.append([preset, name, f"{1e6 * m:.1f}", f"{m / std:.2f}"])
-    ratios = [float(r[3]) for r in rows if r[3] != "-"]
+        for name, base, _ in SPEED_CONFIGS:
+            m = statistics.median(per[name])
+            ratio = m / statistics.median(per[base])
+            opt_out = name.startswith("opt-out")
+            worst[opt_out] = max(worst[opt_out], ratio)
+            rows.append([preset, name, base, f"{1e6 * m:.1f}", f"{ratio:.2f}"])
     return (
         "## Hybrid planner speed (per simulated second)\n\n"
-        f"Machine: {machine_line()}. Command: `uavchaos bench thesis` (its speed check). "
-        "Wall time to 90 % (planner construction, flow, techniques, transit planning, "
-        f"coverage) per simulated second, median over seeds {list(seeds)}, one process, "
-        "after a warm-up, configurations interleaved. Target: within 2x of the standard "
-        f"planner. Worst ratio: **{max(ratios):.2f}**. The thesis' techniques stay within "
-        "it; our frontier chase pays a Python-level region labelling and transit plan per "
-        "leg (legs of a few metres), which the 25 m window (`frontier_window_m`) bounds "
-        "but does not remove in large areas (see docs/hybrid.md).\n\n"
-        + md_table(["preset", "planner", "us per simulated s", "ratio to standard"], rows)
+        f"Machine: {machine_line()}. Command: `uavchaos bench thesis --speed-only` (also "
+        "run at the end of `uavchaos bench thesis`). Wall time (planner construction, "
+        "flow, techniques, transit planning, coverage) to 90 % (Lorenz flows: at most "
+        f"{LORENZ_SPEED_CAP_S:,.0f} simulated seconds), per simulated second, median over "
+        f"seeds {list(seeds)}, one process, after a warm-up, configurations interleaved; "
+        "the ratio is to the standard planner of the same flow. Target: within 2x. "
+        f"Worst ratio: **{worst[False]:.2f}** over every hybrid of the reports and the "
+        f"shipped defaults; {worst[True]:.2f} for the whole-map region search on large "
+        "maps (the opt-out `frontier_window_m: none`: one compiled pass over every cell "
+        "per leg). Each transit leg is compiled end to end (region ranking, chaotic line "
+        "with the Sec. 5.2.2 hit procedure, re-timing; docs/hybrid.md).\n\n"
+        + md_table(["preset", "planner", "compared with", "us per simulated s", "ratio"], rows)
+    )
+
+
+def window_check(seeds: Sequence[int] = range(1, 11), workers: int = 2) -> str:
+    """Coverage with the region search on the whole map vs in a window (the evidence
+    for ``frontier_window_m="auto"``): our two frontier techniques at their defaults on
+    maps larger than the auto window (100 m with 4 obstacles, 200 m empty)."""
+    specs, names = [], []
+    for preset in ("100m-4obs", "200m-0obs"):
+        for tech in ("chase", "frontier"):
+            for label, window in (("whole map", None), ("32 m (auto)", 32.0), ("50 m", 50.0)):
+                cfg = {
+                    "system": "arnold", "index": 3, "transit": "logistic", "c": 1.0,
+                    "techniques": ["orientation", tech], "extra": {"frontier_window_m": window},
+                }  # fmt: skip
+                key = f"win-{preset}-{tech}-{window}"
+                specs.append(Spec(key, preset, 1.0, cfg, CAP_S[int(preset.split("m")[0])]))
+                names.append((preset, tech, label))
+    res = run_all(specs, list(seeds), workers)
+    rows = []
+    for spec, (preset, tech, label) in zip(specs, names, strict=True):
+        sm = summarize([r for r in res[spec.key] if r.seed is not None])
+        rows.append([preset, tech, label, fmt_iqr(sm), f"{sm['reached']}/{sm['n']}"])
+    return (
+        "## Region search window (frontier techniques)\n\n"
+        f"Machine: {machine_line()}. Command: `uavchaos bench thesis --window-check`. "
+        f"Time to 90 % (median [IQR], seeds {list(seeds)[0]}..{list(seeds)[-1]}) of our "
+        "frontier techniques at their defaults with the region search on the whole map, "
+        "in the automatic 32-cell window, or in a 50 m window, on maps larger than the "
+        "window. Planning speed with and without the window: the hybrid section.\n\n"
+        + md_table(["preset", "technique", "search", "t90 median [IQR] (s)", "reached"], rows)
     )
 
 
@@ -763,6 +838,15 @@ def hybrid_50m_summary(n_seeds: int = 20, workers: int = 2) -> list[dict[str, An
 
 def run(args: argparse.Namespace) -> int:
     t_start = time.perf_counter()
+    if args.window_check:
+        section = window_check(workers=args.workers)
+        write_section("performance.md", "frontier-window", section, title="Performance")
+        print(f"wrote {RESULTS_DIR / 'performance.md'} (frontier-window)", flush=True)
+        return 0
+    if args.speed_only:
+        write_section("performance.md", "hybrid", speed_check(), title="Performance")
+        print(f"wrote {RESULTS_DIR / 'performance.md'} (hybrid)", flush=True)
+        return 0
     seeds = list(range(1, args.seeds + 1))
     rows = read_table3()
     t2rows = read_table2()

@@ -317,7 +317,7 @@ def _surely_farther(d2, best_d, far):
 @njit(cache=True)
 def nearest_regions(
     free, covered, inside, ex, ny, x, y, i0, i1, j0, j1, min_cells, size_power, limit,
-    min_goal_m,
+    min_goal_m, ranked=True,
 ):  # fmt: skip
     """The ``goal="nearest"`` ranking of :func:`rank_regions` in one compiled pass over
     the cells ``[i0, i1) x [j0, j1)`` of the grid (the window, or the whole map).
@@ -329,7 +329,9 @@ def nearest_regions(
     nearest the robot among those at least ``min_goal_m`` away (else the nearest), ties
     by raster order; regions are ranked by ``max(d, 1) / size ** size_power`` (stable),
     regions under ``min_cells`` only when no larger one has a goal. Returns the top
-    ``limit`` as a (k, 5) array of rows (label, goal east, goal north, distance, score).
+    ``limit`` as a (k, 5) array of rows (label, goal east, goal north, distance, score);
+    ``ranked=False``: every region in label order, with its size in place of the score
+    (so that the caller can score with numpy's own ``**``, see :func:`rank_regions`).
     """
     nyg = free.shape[1]
     ff = free.ravel()
@@ -412,7 +414,12 @@ def nearest_regions(
         rows[r, 1] = ex[g]
         rows[r, 2] = ny[g]
         rows[r, 3] = d
-        rows[r, 4] = max(d, 1.0) / _pow_like_numpy(float(sizes[labs[r]]), size_power)
+        if ranked:
+            rows[r, 4] = max(d, 1.0) / _pow_like_numpy(float(sizes[labs[r]]), size_power)
+        else:
+            rows[r, 4] = sizes[labs[r]]
+    if not ranked:
+        return rows
     order = np.argsort(rows[:, 4], kind="mergesort")[:limit]
     return rows[order]
 
@@ -461,11 +468,17 @@ def rank_regions(
             w = int(math.ceil(window_m / grid.cell_m))
             window = (max(ci - w, 0), min(ci + w + 1, nx), max(cj - w, 0), min(cj + w + 1, nyc))
             spans.insert(0, window)
+        # numpy's float ** takes exact fast paths for these exponents (the kernel mimics
+        # them); for any other exponent numpy may use SIMD pow, so it scores here
+        fast = float(size_power) in (0.0, 0.5, 1.0, 2.0, -1.0)
         for i0, i1, j0, j1 in spans:
             rows = nearest_regions(
                 grid.free, grid.covered, inside, ex, ny, x, y, i0, i1, j0, j1,
-                int(min_cells), float(size_power), int(limit), float(min_goal_m),
+                int(min_cells), float(size_power), int(limit), float(min_goal_m), fast,
             )  # fmt: skip
+            if rows.shape[0] and not fast:
+                rows[:, 4] = np.maximum(rows[:, 3], 1.0) / rows[:, 4] ** float(size_power)
+                rows = rows[np.argsort(rows[:, 4], kind="stable")[:limit]]
             if rows.shape[0]:
                 return RankedRegions(rows)
         return []
@@ -524,6 +537,39 @@ def rank_regions(
 
 
 # ------------------------------------------------------------------------- technique
+#: Half-width, in cells, of the region search window that ``frontier_window_m="auto"``
+#: uses on maps larger than the window itself (see :func:`auto_window_m`).
+AUTO_WINDOW_CELLS = 32
+
+
+def auto_window_m(shape: tuple[int, int], cell_m: float) -> float | None:
+    """``frontier_window_m="auto"``: the whole map (None) while it has no more cells
+    than a window of ``AUTO_WINDOW_CELLS`` cells either side of the robot (65 x 65 at
+    1 m cells, so every 50 m thesis preset), else that window. The ranking then costs
+    the same per leg whatever the area (falling back to the whole map only when nothing
+    is uncovered nearby); docs/hybrid.md has the measurement behind the choice."""
+    side = 2 * AUTO_WINDOW_CELLS + 1
+    if shape[0] * shape[1] <= side * side:
+        return None
+    return AUTO_WINDOW_CELLS * cell_m
+
+
+def _window_option(value: Any) -> str | float | None:
+    """``extra["frontier_window_m"]``: "auto" (default), None / "none" (whole map) or a
+    positive number of metres."""
+    if value is None or value == "none":
+        return None
+    if value == "auto":
+        return "auto"
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise InvalidInputError(
+            "planner.extra.frontier_window_m", 'must be "auto", "none" or a number of metres > 0'
+        )
+    if not (math.isfinite(value) and value > 0):
+        raise InvalidInputError("planner.extra.frontier_window_m", "must be finite and > 0")
+    return float(value)
+
+
 class MapZoning:
     """Eq. 4.1 after every block; chaotic transit to the best zone when it fails."""
 
@@ -551,7 +597,7 @@ class MapZoning:
             "size_power": float(ex.get("frontier_size_power", 0.5)),
             "min_cells": int(ex.get("frontier_min_cells", 4)),
             "relabel": int(ex.get("frontier_relabel", 1)),
-            "window_m": ex.get("frontier_window_m"),
+            "window_m": _window_option(ex.get("frontier_window_m", "auto")),
             "label_cache": {},
         }
         if self.policy not in POLICIES:
@@ -576,6 +622,8 @@ class MapZoning:
         centres = (east.ravel(), north.ravel())
         self.frontier["centres"] = centres
         self.frontier["inside"] = shapely.contains_xy(planner.free_space.geometry, *centres)
+        if self.frontier["window_m"] == "auto":
+            self.frontier["window_m"] = auto_window_m(planner.grid.shape, planner.grid.cell_m)
         self._walker = make_walker(
             self.map_name,
             self.seed,
