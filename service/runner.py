@@ -37,6 +37,7 @@ from service.schemas import MissionCreate
 from uavchaos.errors import InvalidInputError
 from uavchaos.planning.geodesy import Origin
 from uavchaos.planning.types import SampleBlock
+from uavchaos.runtime import freeze_long_lived_objects
 
 log = logging.getLogger("uavchaos.service")
 
@@ -506,3 +507,6 @@ def warm_up() -> None:
         p = make_planner(env, Vehicle(), Sensor(), cfg, StopCondition(max_time_s=10.0))
         for _ in itertools.islice(p.blocks(), 3):
             pass
+    # everything loaded so far lives as long as the server: keep it out of the cyclic
+    # collector's full passes (~30 ms each otherwise; see uavchaos.runtime)
+    freeze_long_lived_objects()

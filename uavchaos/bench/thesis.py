@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 
 from uavchaos.bench._report import RESULTS_DIR, machine_line, md_table, write_section
+from uavchaos.runtime import freeze_long_lived_objects
 
 DESCRIPTION = "reproduce thesis Tables 2 and 3 (median/IQR over seeds), ideas past the thesis"
 DATA_DIR = Path(__file__).parent / "thesis_data"
@@ -759,6 +760,7 @@ def speed_check(presets: Sequence[str] = ("50m-0obs", "200m-0obs"), seeds=(1, 2,
 
     for _, _, over in SPEED_CONFIGS:  # warm-up (numba caches, imports)
         once("50m-0obs", {**over}, 1)
+    freeze_long_lived_objects()  # as the service does: no 30 ms full GC passes
     rows = []
     worst: dict[bool, float] = {False: 0.0, True: 0.0}  # opt-out rows apart
     for preset in presets:
@@ -779,7 +781,8 @@ def speed_check(presets: Sequence[str] = ("50m-0obs", "200m-0obs"), seeds=(1, 2,
         "run at the end of `uavchaos bench thesis`). Wall time (planner construction, "
         "flow, techniques, transit planning, coverage) to 90 % (Lorenz flows: at most "
         f"{LORENZ_SPEED_CAP_S:,.0f} simulated seconds), per simulated second, median over "
-        f"seeds {list(seeds)}, one process, after a warm-up, configurations interleaved; "
+        f"seeds {list(seeds)}, one process, after a warm-up and `gc.freeze` (as the "
+        "service does, `uavchaos/runtime.py`), configurations interleaved; "
         "the ratio is to the standard planner of the same flow. Target: within 2x. "
         f"Worst ratio: **{worst[False]:.2f}** over every hybrid of the reports and the "
         f"shipped defaults; {worst[True]:.2f} for the whole-map region search on large "

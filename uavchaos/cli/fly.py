@@ -178,6 +178,9 @@ def run(args: argparse.Namespace) -> int:
             raise CLIError(f"--realtime: cannot use SCHED_RR ({exc})") from None
     samples, env = _plan(args)
     fence = None if (args.no_geofence or env is None) else env.contains
+    from uavchaos.runtime import freeze_long_lived_objects
+
+    freeze_long_lived_objects()  # no 30 ms full GC passes between setpoints
     if args.mode == "offboard":
         cfg = FlightConfig(
             rate_hz=args.rate,
