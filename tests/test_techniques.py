@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import shapely
 
+from tests.test_hybrid import check_safe
 from uavchaos.planning.environment import get_preset
 from uavchaos.planning.freespace import segment_is_free
 from uavchaos.planning.planner import Planner, PlannerConfig
@@ -236,6 +237,12 @@ def test_auto_window_is_the_whole_map_or_a_32_m_window(preset: str, same_as) -> 
     assert zoning.transits > 0
     explicit, _ = _plan_bytes(preset, {"frontier_window_m": same_as})
     assert auto == explicit
+    cfg = PlannerConfig(
+        system="arnold", transit="logistic", techniques=("orientation", "chase"), c=1.0,
+        seed=3, block_steps=301,
+    )  # fmt: skip
+    env = get_preset(preset)
+    check_safe(env, Planner(env, config=cfg, stop=StopCondition(max_time_s=3000.0)).run())
     if same_as is not None:  # the window changes the plan on large maps
         whole, _ = _plan_bytes(preset, {"frontier_window_m": "none"})
         assert whole != auto
