@@ -316,7 +316,7 @@ def test_bad_technique_option_is_a_field_error_not_a_traceback(capsys):
             techniques=("orientation", "zoning"),
             extra={"hit_threshold_step": "abc"},
         )
-    assert err.value.field == "planner.extra"
+    assert err.value.field == "planner.extra.hit_threshold_step"
     argv = [
         "plan",
         "--preset",
@@ -332,6 +332,33 @@ def test_bad_technique_option_is_a_field_error_not_a_traceback(capsys):
     assert main(argv) == 2
     assert capsys.readouterr().err.count("\n") == 1
     assert main(["plan", "--preset", "50m-0obs", "--extra", "novalue", "--quiet"]) == 2
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "reason"),
+    [
+        ("hit_rounds", 10**9, "must be in [1, 100]"),  # unbounded work
+        ("frontier_chain", -5, "must be in [1, 100000]"),
+        ("frontier_chain", 2.5, "must be an integer"),
+        ("frontier_min_m", -1.0, "must be in [0, 100000]"),
+        ("frontier_goal", "far", "must be one of deepest, nearest"),
+        ("zone_full_density", 0.0, "must be in (0, 1]"),
+        ("zone_skip_current", "yes", "must be true or false"),
+        ("transit_sign", 2, "must be one of toward, 1, -1"),
+        ("orientation_min_new_cells", -1, "must be in [0, 1000000000]"),
+        ("scaling_mode", "auto", "must be one of fixed, sensor"),
+        ("scaling_f_per_m", float("inf"), "must be a finite number"),
+    ],
+)
+def test_technique_option_ranges_name_the_key(key, value, reason):
+    with pytest.raises(InvalidInputError) as err:
+        PlannerConfig(
+            transit="logistic",
+            techniques=("orientation", "chase", "scaling"),
+            extra={key: value},
+        )
+    assert err.value.field == f"planner.extra.{key}"
+    assert reason in err.value.reason
 
 
 def test_cli_extra_options_reach_the_techniques(tmp_path, capsys):

@@ -365,3 +365,10 @@ def test_technique_options_pass_through(tmp_path):
         r = c.post("/v1/missions", json=bad)
         assert r.status_code == 422
         assert r.json()["detail"][0]["loc"] == ["body", "planner", "extra", "zone_policy"]
+        for key, value in (("hit_rounds", 10**9), ("frontier_window_m", "wide")):
+            bad["planner"] = {
+                "techniques": ["chase"], "transit": "logistic", "extra": {key: value}
+            }  # fmt: skip
+            r = c.post("/v1/missions", json=bad)
+            assert r.status_code == 422
+            assert r.json()["detail"][0]["loc"] == ["body", "planner", "extra", key]

@@ -16,6 +16,7 @@ from collections.abc import Iterator
 from typing import Any
 
 from uavchaos.planning.techniques import register
+from uavchaos.planning.techniques._options import opt_int
 from uavchaos.planning.types import SampleBlock
 
 
@@ -25,7 +26,7 @@ class OrientationControl:
     name = "orientation"
 
     def __init__(self, config: Any) -> None:
-        self.min_new_cells = int(config.extra.get("orientation_min_new_cells", 1))
+        self.min_new_cells = opt_int(config.extra, "orientation_min_new_cells", 1, 0, 10**9)
         self._count_before: int | None = None
         self.switches = 0
 

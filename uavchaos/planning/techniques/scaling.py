@@ -20,6 +20,7 @@ from collections.abc import Iterator
 from typing import Any
 
 from uavchaos.planning.techniques import register
+from uavchaos.planning.techniques._options import opt_choice, opt_float
 from uavchaos.planning.types import SampleBlock
 
 
@@ -28,8 +29,8 @@ class SystemScaling:
 
     def __init__(self, config: Any) -> None:
         self.f = float(config.f)
-        self.mode = str(config.extra.get("scaling_mode", "fixed"))
-        self.f_per_m = float(config.extra.get("scaling_f_per_m", 1.0))
+        self.mode = opt_choice(config.extra, "scaling_mode", "fixed", ("fixed", "sensor"))
+        self.f_per_m = opt_float(config.extra, "scaling_f_per_m", 1.0, 0.0, 1e3, lo_open=True)
 
     def scale_for(self, planner: Any) -> float:
         if self.mode == "sensor":

@@ -52,6 +52,7 @@ from scipy import ndimage
 from uavchaos.errors import InvalidInputError
 from uavchaos.planning.freespace import segment_is_free
 from uavchaos.planning.techniques import register
+from uavchaos.planning.techniques._options import opt_bool, opt_choice, opt_float, opt_int
 from uavchaos.planning.techniques.transit import MapWalker, fly, make_walker, plan_transit
 from uavchaos.planning.types import SampleBlock
 
@@ -581,33 +582,25 @@ class MapZoning:
         self.c = float(config.c)
         self.zones_shape = tuple(config.zones)
         self.th0 = int(config.hit_threshold)
-        self.th_step = int(ex.get("hit_threshold_step", 10))
-        self.rounds = int(ex.get("hit_rounds", 3))
-        self.policy = str(ex.get("zone_policy", self.default_policy))
-        self.visit_count = str(ex.get("visit_count", "distinct"))
-        self.skip_current = bool(ex.get("zone_skip_current", True))
-        self.full_density = float(ex.get("zone_full_density", 1.0))
-        self.transit_sign = ex.get("transit_sign", "toward")
+        self.th_step = opt_int(ex, "hit_threshold_step", 10, 0, 100_000)
+        self.rounds = opt_int(ex, "hit_rounds", 3, 1, 100)
+        self.policy = opt_choice(ex, "zone_policy", self.default_policy, POLICIES)
+        self.visit_count = opt_choice(ex, "visit_count", "distinct", VISIT_COUNTS)
+        self.skip_current = opt_bool(ex, "zone_skip_current", True)
+        self.full_density = opt_float(ex, "zone_full_density", 1.0, 0.0, 1.0, lo_open=True)
+        self.transit_sign = opt_choice(ex, "transit_sign", "toward", ("toward", 1, -1))
         self.map_name = config.transit or "logistic"
         self.seed = config.seed
-        self.chain = int(ex.get("frontier_chain", 1))
+        self.chain = opt_int(ex, "frontier_chain", 1, 1, 100_000)
         self.frontier = {
-            "goal": str(ex.get("frontier_goal", "deepest")),
-            "min_goal_m": float(ex.get("frontier_min_m", 3.0)),
-            "size_power": float(ex.get("frontier_size_power", 0.5)),
-            "min_cells": int(ex.get("frontier_min_cells", 4)),
-            "relabel": int(ex.get("frontier_relabel", 1)),
+            "goal": opt_choice(ex, "frontier_goal", "deepest", ("deepest", "nearest")),
+            "min_goal_m": opt_float(ex, "frontier_min_m", 3.0, 0.0, 1e5),
+            "size_power": opt_float(ex, "frontier_size_power", 0.5, -10.0, 10.0),
+            "min_cells": opt_int(ex, "frontier_min_cells", 4, 1, 10**9),
+            "relabel": opt_int(ex, "frontier_relabel", 1, 1, 10**6),
             "window_m": _window_option(ex.get("frontier_window_m", "auto")),
             "label_cache": {},
         }
-        if self.policy not in POLICIES:
-            raise InvalidInputError(
-                "planner.extra.zone_policy", f"must be one of {', '.join(POLICIES)}"
-            )
-        if self.visit_count not in VISIT_COUNTS:
-            raise InvalidInputError(
-                "planner.extra.visit_count", f"must be one of {', '.join(VISIT_COUNTS)}"
-            )
         self._zones: Zones | None = None
         self._walker: MapWalker | None = None
         self._count_before: int | None = None
