@@ -105,3 +105,83 @@ def responses(*codes: int) -> dict[int | str, dict[str, Any]]:
         429: "too many missions / streams, or too fast a stream",
     }
     return {c: {"model": ErrorOut, "description": text[c]} for c in codes}
+
+
+class BodySizeLimit:
+    """ASGI middleware: an HTTP request body over ``max_bytes`` is answered with a JSON
+    413 (``loc = ["body"]``, as every other limit) instead of a plain-text one. A declared
+    ``Content-Length`` is refused before any of the body is read; a chunked body is
+    counted as it arrives, and the request is refused once it passes the limit."""
+
+    def __init__(self, app: Any, max_bytes: int) -> None:
+        self.app = app
+        self.max_bytes = int(max_bytes)
+
+    async def _refuse(self, send: Any) -> None:
+        body = JSONResponse(
+            error_body(["body"], f"the request body is over {self.max_bytes} bytes", "too_large"),
+            status_code=413,
+        )
+        await send({"type": "http.response.start", "status": 413, "headers": body.raw_headers})
+        await send({"type": "http.response.body", "body": body.body})
+
+    async def __call__(self, scope: Any, receive: Any, send: Any) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        for name, value in scope.get("headers", ()):
+            if name == b"content-length":
+                try:
+                    declared = int(value)
+                except ValueError:
+                    declared = -1
+                if declared > self.max_bytes:
+                    await self._refuse(send)
+                    return
+        seen = 0
+        started = False
+        too_large = False
+
+        async def counted_receive() -> Any:
+            nonlocal seen, too_large
+            message = await receive()
+            if message["type"] == "http.request":
+                seen += len(message.get("body", b""))
+                if seen > self.max_bytes:
+                    too_large = True
+                    raise _BodyTooLarge
+            return message
+
+        async def tracked_send(message: Any) -> None:
+            nonlocal started
+            if too_large:  # whatever the app made of the cut body, the answer is 413
+                if not started:
+                    started = True
+                    await self._refuse(send)
+                return
+            if message["type"] == "http.response.start":
+                started = True
+            await send(message)
+
+        try:
+            await self.app(scope, counted_receive, tracked_send)
+        except _BodyTooLarge:
+            if not started:
+                await self._refuse(send)
+        except BaseException as exc:  # an exception group around the one of ours
+            if too_large and not started and _only_body_errors(exc):
+                await self._refuse(send)
+            else:
+                raise
+
+
+class _BodyTooLarge(Exception):
+    """Raised into the app when a streamed body passes the limit."""
+
+
+def _only_body_errors(exc: BaseException) -> bool:
+    if isinstance(exc, _BodyTooLarge):
+        return True
+    if isinstance(exc, BaseExceptionGroup):
+        return all(_only_body_errors(e) for e in exc.exceptions)
+    return False

@@ -20,7 +20,7 @@ from fastapi import FastAPI
 from service.build import MissionInputs
 from service.config import Settings
 from service.db import MissionStore
-from service.errors import install_handlers
+from service.errors import BodySizeLimit, install_handlers
 from service.routers import artifacts, flights, health, missions, waypoints
 from service.runner import MissionRegistry, default_planner_factory, warm_up
 
@@ -77,8 +77,10 @@ def create_app(
             "`X-API-Key` when the service is not bound to loopback. See docs/service.md."
         ),
         lifespan=lifespan,
-        max_body_size=settings.max_request_bytes,
     )
+    # bodies over the limit get a JSON 413 like every other limit (Starlette's own
+    # limit answers in plain text)
+    app.add_middleware(BodySizeLimit, max_bytes=settings.max_request_bytes)
     app.state.settings = settings
     install_handlers(app)
     app.include_router(health.router)

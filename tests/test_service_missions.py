@@ -286,6 +286,19 @@ def test_request_size_limit_413(tmp_path):
         body["obstacles"] = [dict(HOLE) for _ in range(60)]
         r = c.post("/v1/missions", json=body)
         assert r.status_code == 413
+        assert r.json()["detail"][0]["loc"] == ["body"]
+        assert "2048 bytes" in r.json()["detail"][0]["msg"]
+
+        def chunks():  # no Content-Length: counted as it arrives
+            yield b'{"name": "'
+            for _ in range(10):
+                yield b"x" * 500
+
+        r = c.post("/v1/missions", content=chunks(), headers={"content-type": "application/json"})
+        assert r.status_code == 413
+        assert r.headers["content-type"] == "application/json"
+        assert r.json()["detail"][0]["type"] == "too_large"
+        assert c.post("/v1/missions", json=small_mission()).status_code == 201  # still serving
 
 
 def test_active_missions_limit_429(tmp_path):
