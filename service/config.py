@@ -55,6 +55,14 @@ class Settings(BaseSettings):
     #: After creation a mission's generator waits this long for a first reader before
     #: computing ahead on its own (see MissionRunner._wait_first_reader).
     background_start_s: float = Field(0.25, ge=0.0, le=60.0)
+    #: A planner checkpoint every this many samples (0: none): a reader behind the memory
+    #: window regenerates from the nearest checkpoint instead of from seq 0, and a patrol
+    #: restarted with the same database continues from its latest stored checkpoint.
+    checkpoint_samples: int = Field(50_000, ge=0)
+    #: Checkpoints kept in memory per mission (thinned to every other one when full).
+    max_checkpoints: int = Field(32, ge=2, le=10_000)
+    #: Checkpoints of a patrol kept in the database (the latest ones).
+    stored_checkpoints: int = Field(4, ge=0, le=1_000)
     #: Progress is written to the database at most this often per mission (seconds).
     progress_interval_s: float = Field(0.5, ge=0.0)
     #: ``sys.setswitchinterval`` while the service runs (see service/main.py); process-

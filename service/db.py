@@ -35,6 +35,13 @@ CREATE TABLE IF NOT EXISTS missions (
     error           TEXT
 );
 CREATE INDEX IF NOT EXISTS missions_owner ON missions (owner, created_at);
+CREATE TABLE IF NOT EXISTS checkpoints (
+    mission_id      TEXT NOT NULL,
+    seq             INTEGER NOT NULL,
+    version         TEXT NOT NULL,
+    blob            BLOB NOT NULL,
+    PRIMARY KEY (mission_id, seq)
+);
 """
 
 ACTIVE = "running"
@@ -182,6 +189,32 @@ class MissionStore:
                 " laps = ?, updated_at = ? WHERE id = ? AND samples < ?",
                 (samples, t_s, coverage, json.dumps(times), laps, now_iso(), mission_id, samples),
             )
+
+    def put_checkpoint(
+        self, mission_id: str, seq: int, version: str, blob: bytes, keep: int
+    ) -> None:
+        """Store a planner checkpoint (pickled by the caller); keep the latest ``keep``."""
+        with self._lock, self._conn:
+            self._conn.execute(
+                "INSERT OR REPLACE INTO checkpoints (mission_id, seq, version, blob)"
+                " VALUES (?, ?, ?, ?)",
+                (mission_id, seq, version, blob),
+            )
+            self._conn.execute(
+                "DELETE FROM checkpoints WHERE mission_id = ? AND seq NOT IN (SELECT seq FROM"
+                " checkpoints WHERE mission_id = ? ORDER BY seq DESC LIMIT ?)",
+                (mission_id, mission_id, keep),
+            )
+
+    def checkpoints(self, mission_id: str, version: str) -> list[tuple[int, bytes]]:
+        """(seq, blob) of a mission's stored checkpoints made by ``version``, by seq."""
+        with self._lock:
+            rows = self._conn.execute(
+                "SELECT seq, blob FROM checkpoints WHERE mission_id = ? AND version = ?"
+                " ORDER BY seq",
+                (mission_id, version),
+            ).fetchall()
+        return [(int(r[0]), bytes(r[1])) for r in rows]
 
     def finish(
         self, mission_id: str, status: str, total_samples: int | None, error: str | None = None

@@ -17,14 +17,17 @@ from __future__ import annotations
 import asyncio
 import bisect
 import copy
+import hashlib
 import itertools
 import logging
 import math
+import pickle
 import threading
 import time
 from collections import deque
 from collections.abc import AsyncIterator, Callable, Iterator
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import anyio
@@ -42,6 +45,23 @@ from uavchaos.runtime import freeze_long_lived_objects
 log = logging.getLogger("uavchaos.service")
 
 PlannerFactory = Callable[..., Any]
+
+
+def _source_version() -> str:
+    """A digest of the planning code (uavchaos/ without the service): a stored planner
+    checkpoint is used only by the code that wrote it (another version of the planner
+    could continue it differently, and the stream would no longer be the same bytes)."""
+    import uavchaos
+
+    root = Path(uavchaos.__file__).parent
+    h = hashlib.sha256(uavchaos.__version__.encode())
+    for f in sorted(root.rglob("*.py")):
+        h.update(str(f.relative_to(root)).encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
+CHECKPOINT_VERSION = _source_version()
 
 
 def default_planner_factory(inputs: MissionInputs) -> Any:
@@ -132,13 +152,15 @@ class Read:
 
 
 class PrivateReader:
-    """A reader's own planner, regenerating the plan from the seed to reach old seqs."""
+    """A reader's own planner, regenerating the plan to reach old seqs: from the seed,
+    or from a checkpoint whose next sample is ``start_seq``."""
 
-    def __init__(self, inputs: MissionInputs, planner: Any) -> None:
+    def __init__(self, inputs: MissionInputs, planner: Any, start_seq: int = 0) -> None:
         self.inputs = inputs
         self._it: Iterator[SampleBlock] = planner.blocks()
         self._block: Block | None = None
-        self._next_start = 0
+        self._next_start = start_seq
+        self.start_seq = start_seq
 
     def read(self, seq: int, max_n: int) -> list[str]:
         """Waypoints from ``seq`` (at most ``max_n``); empty when the plan has ended."""
@@ -198,6 +220,10 @@ class MissionRunner:
         self._shutdown = False
         self._thread: threading.Thread | None = None
         self._last_persist = 0.0
+        self._ckpts: list[tuple[int, Any]] = []  # (seq, resumable planner), by seq
+        self._ckpt_lock = threading.Lock()
+        self._ckpt_every = settings.checkpoint_samples
+        self._stored_loaded = False
 
     # -- producer --------------------------------------------------------------------
     def start(self) -> None:
@@ -214,9 +240,14 @@ class MissionRunner:
         try:
             planner, it = self._planner, self._blocks
             if planner is None or it is None:
-                planner = self.factory(self.inputs)
+                planner = self._resume_point()
+                if planner is None:
+                    planner = self.factory(self.inputs)
                 it = planner.blocks()
             self._planner = self._blocks = None
+            if self._ckpt_every:
+                planner.checkpoint_every_samples = self._ckpt_every
+                planner.checkpoint_sink = self._on_checkpoint
             for raw in it:
                 n = len(raw)
                 if n == 0:
@@ -303,6 +334,70 @@ class MissionRunner:
                 self._template = self.factory(self.inputs)
             return clone_planner(self._template)
 
+    # -- checkpoints -------------------------------------------------------------------
+    def _on_checkpoint(self, seq: int, ckpt: Any) -> None:
+        """The producer's planner made a checkpoint (its next sample is ``seq``)."""
+        with self._ckpt_lock:
+            if self._ckpts and seq <= self._ckpts[-1][0]:
+                return
+            self._ckpts.append((seq, ckpt))
+            if len(self._ckpts) > self.settings.max_checkpoints:
+                # thin out: every other one (the first kept), and space new ones wider
+                self._ckpts = self._ckpts[::2]
+                self._ckpt_every *= 2
+        if self.endless and self.settings.stored_checkpoints:
+            try:
+                blob = pickle.dumps(ckpt, protocol=pickle.HIGHEST_PROTOCOL)
+                self.store.put_checkpoint(
+                    self.id, seq, CHECKPOINT_VERSION, blob, self.settings.stored_checkpoints
+                )
+            except Exception:  # a checkpoint is an optimisation: never fail the mission
+                log.exception("mission %s: could not store the checkpoint at %d", self.id, seq)
+
+    def _load_stored(self) -> None:
+        """Checkpoints in the database (a patrol's, from an earlier process)."""
+        if self._stored_loaded:
+            return
+        self._stored_loaded = True
+        if not (self.endless and self.settings.stored_checkpoints):
+            return
+        loaded = []
+        for seq, blob in self.store.checkpoints(self.id, CHECKPOINT_VERSION):
+            try:
+                loaded.append((seq, pickle.loads(blob)))
+            except Exception:  # written by another version: regenerate instead
+                log.warning("mission %s: stored checkpoint at %d unreadable", self.id, seq)
+        with self._ckpt_lock:
+            self._ckpts = sorted({**dict(loaded), **dict(self._ckpts)}.items())
+
+    def _resume_point(self) -> Any:
+        """After a restart: the latest stored checkpoint a patrol has reached (a planner
+        that continues from there; ``head`` moves to its seq), or None."""
+        self._load_stored()
+        best = self.checkpoint_at(self.persisted)
+        if best is None:
+            return None
+        seq, planner = best
+        self.head = seq
+        return planner
+
+    def checkpoint_at(self, seq: int) -> tuple[int, Any] | None:
+        """A fresh planner continuing from the latest checkpoint at or before ``seq``."""
+        with self._ckpt_lock:
+            i = bisect.bisect_right([c[0] for c in self._ckpts], seq) - 1
+            if i < 0:
+                return None
+            start, ckpt = self._ckpts[i]
+        return start, ckpt.checkpoint()
+
+    def private_reader(self, seq: int) -> PrivateReader:
+        """A reader's own planner for ``seq``: from the nearest checkpoint, else the seed."""
+        self._load_stored()
+        best = self.checkpoint_at(seq)
+        if best is not None:
+            return PrivateReader(self.inputs, best[1], best[0])
+        return PrivateReader(self.inputs, self.new_planner())
+
     def cancel(self) -> None:
         with self.cond:
             self._cancel = True
@@ -373,8 +468,7 @@ class MissionRunner:
                 if res.kind == BEHIND:
                     try:
                         if private is None:
-                            planner = await anyio.to_thread.run_sync(self.new_planner)
-                            private = PrivateReader(self.inputs, planner)
+                            private = await anyio.to_thread.run_sync(self.private_reader, seq)
                         texts = await anyio.to_thread.run_sync(private.read, seq, want)
                     except Exception:  # the planner failed regenerating: end the stream
                         log.exception("mission %s: regeneration failed at seq %d", self.id, seq)

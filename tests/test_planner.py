@@ -17,7 +17,7 @@ from uavchaos.bench.reference_coverage import coverage_by_sample
 from uavchaos.cli import main
 from uavchaos.errors import InvalidInputError
 from uavchaos.planning.environment import Environment, get_preset
-from uavchaos.planning.planner import PlannerConfig, make_planner
+from uavchaos.planning.planner import Planner, PlannerConfig, make_planner
 from uavchaos.planning.types import Sensor, StopCondition, Vehicle
 from uavchaos.systems import FLOWS, MAPS, SYSTEMS
 
@@ -383,3 +383,56 @@ def test_cli_extra_options_reach_the_techniques(tmp_path, capsys):
     )
     assert rc == 0
     assert json.loads(capsys.readouterr().out)["t_end_s"] >= 199.0
+
+
+# ------------------------------------------------------------------------ checkpoints
+@pytest.mark.parametrize(
+    "over",
+    [
+        {},
+        {"transit": "logistic", "techniques": ("orientation", "zoning", "scaling"), "c": 0.65,
+         "f": 2.0},
+        {"transit": "logistic", "techniques": ("orientation", "chase"), "c": 1.0,
+         "block_steps": 301},
+        {"system": "lorenz", "index": 3, "transit": "henon",
+         "techniques": ("orientation", "frontier"), "c": 1.0},
+    ],
+)  # fmt: skip
+@pytest.mark.parametrize("patrol", [False, True])
+def test_a_checkpoint_continues_with_the_same_samples(over, patrol):
+    import pickle
+
+    stop = (
+        StopCondition(patrol=True, rearm_coverage=0.3)
+        if patrol
+        else StopCondition(0.9, max_time_s=2500.0)
+    )
+    p = Planner(get_preset("50m-5obs"), config=PlannerConfig(seed=5, **over), stop=stop)
+    made: list = []
+    p.checkpoint_every_samples = 2500
+    p.checkpoint_sink = lambda seq, c: made.append((seq, c))
+    cols = []
+    for b in p.blocks():
+        cols.append(np.c_[b.t_s, b.north_m, b.east_m, b.coverage])
+        if sum(len(x) for x in cols) > 20_000:
+            break
+    full = np.concatenate(cols)
+    assert len(made) >= 3
+    assert [s for s, _ in made] == sorted({s for s, _ in made})
+    for seq, ckpt in made[::2]:
+        for src in (ckpt.checkpoint(), pickle.loads(pickle.dumps(ckpt))):
+            assert src.checkpoint_sink is None
+            rest, n = [], 0
+            for b in src.blocks():
+                rest.append(np.c_[b.t_s, b.north_m, b.east_m, b.coverage])
+                n += len(b)
+                if seq + n >= len(full):
+                    break
+            got = np.concatenate(rest)[: len(full) - seq]
+            assert len(got) > 0
+            np.testing.assert_array_equal(got, full[seq : seq + len(got)])
+    # a checkpoint continues once; the original planner is untouched by checkpointing
+    with pytest.raises(RuntimeError):
+        c = made[0][1]
+        list(itertools.islice(c.blocks(), 1))
+        list(itertools.islice(c.blocks(), 1))

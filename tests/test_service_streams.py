@@ -9,6 +9,7 @@ import pytest
 from starlette.websockets import WebSocketDisconnect
 
 from service.build import build_inputs
+from service.runner import CHECKPOINT_VERSION
 from service.schemas import MissionCreate
 from tests._service_fixtures import (
     ORIGIN,
@@ -280,3 +281,71 @@ def test_planner_copy_generates_the_same_samples(planner):
     b = take(clone_planner(template))
     fresh = take(default_planner_factory(inputs))
     assert a.tobytes() == b.tobytes() == fresh.tobytes()
+
+
+# ------------------------------------------------------------------------ checkpoints
+def test_reader_behind_the_window_starts_at_a_checkpoint(tmp_path):
+    """Behind the memory window a reader regenerates from the nearest planner
+    checkpoint, not from seq 0: same bytes as the live stream."""
+    with client(tmp_path, buffer_samples=300, checkpoint_samples=500) as c:
+        m = create(c, patrol_mission())
+        whole = ndjson_text(c, m["id"], limit=6000)
+        runner = c.app.state.registry.peek(m["id"])
+        seqs = [s for s, _ in runner._ckpts]
+        assert len(seqs) >= 5 and seqs == sorted(seqs) and seqs[0] >= 500
+        start, _ = runner.checkpoint_at(3200)
+        assert 2000 < start <= 3200
+        assert runner.private_reader(3200).start_seq == start
+        assert ndjson_text(c, m["id"], from_seq=3200, limit=400) == whole[3200:3600]
+        assert ndjson_text(c, m["id"], from_seq=10, limit=50) == whole[10:60]  # before any
+
+
+def test_checkpoints_thin_out_when_full(tmp_path):
+    with client(tmp_path, buffer_samples=300, checkpoint_samples=200, max_checkpoints=4) as c:
+        m = create(c, patrol_mission())
+        whole = ndjson_text(c, m["id"], limit=8000)
+        runner = c.app.state.registry.peek(m["id"])
+        seqs = [s for s, _ in runner._ckpts]
+        assert 2 <= len(seqs) <= 4
+        assert runner._ckpt_every > 200  # spaced wider after thinning
+        s0 = max(s for s in seqs if s < 7800)
+        assert ndjson_text(c, m["id"], from_seq=s0 + 7, limit=100) == whole[s0 + 7 : s0 + 107]
+
+
+def test_restarted_patrol_continues_from_its_stored_checkpoint(tmp_path):
+    settings = dict(
+        checkpoint_samples=500, progress_interval_s=0.0, buffer_samples=400, lookahead_samples=200
+    )
+    with client(tmp_path, **settings) as c:
+        m = create(c, patrol_mission())
+        whole = ndjson_text(c, m["id"], limit=5000)
+        stored = c.app.state.store.checkpoints(m["id"], CHECKPOINT_VERSION)
+        assert 1 <= len(stored) <= 4  # the latest ones only (stored_checkpoints)
+    with client(tmp_path, **settings) as c:
+        runner = c.app.state.registry.peek(m["id"])
+        assert runner is not None and runner.status == "running"
+        # generation resumed at a stored checkpoint, not at 0
+        latest = max(s for s, _ in stored)
+        assert 3000 < latest < 5000
+        n = 5000 - latest
+        assert ndjson_text(c, m["id"], from_seq=latest, limit=n) == whole[latest:]
+        assert min(b.start for b in runner.window) >= min(s for s, _ in stored)
+        # older seqs: regenerated (from the seed or an older checkpoint), same bytes
+        assert ndjson_text(c, m["id"], from_seq=1000, limit=200) == whole[1000:1200]
+        nxt = ndjson(c, m["id"], from_seq=5000, limit=1)[0]
+        assert nxt["seq"] == 5000 and nxt["t_s"] > json.loads(whole[-1])["t_s"]
+
+
+def test_stored_checkpoints_of_another_version_are_ignored(tmp_path):
+    settings = dict(checkpoint_samples=500, progress_interval_s=0.0)
+    with client(tmp_path, **settings) as c:
+        m = create(c, patrol_mission())
+        whole = ndjson_text(c, m["id"], limit=3000)
+        store = c.app.state.store
+        stored = store.checkpoints(m["id"], CHECKPOINT_VERSION)
+        assert stored
+        for k, (seq, _blob) in enumerate(stored):  # another version's, or unreadable
+            version = "other-version" if k % 2 else CHECKPOINT_VERSION
+            store.put_checkpoint(m["id"], seq, version, b"not a pickle", 4)
+    with client(tmp_path, **settings) as c:
+        assert ndjson_text(c, m["id"], from_seq=2500, limit=300) == whole[2500:2800]

@@ -15,8 +15,9 @@ coordinate drives theta = pi * s + pi / 2 (eq. 2.4).
 
 from __future__ import annotations
 
+import copy
 import math
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -262,6 +263,12 @@ class Planner:
             techniques = build_techniques(self.config)
         self.techniques = list(techniques)
         self._done = False
+        #: Checkpoints (see :meth:`checkpoint`): every this many samples, ``blocks()``
+        #: hands ``(seq, checkpoint)`` to ``checkpoint_sink``; None/0: never.
+        self.checkpoint_every_samples: int | None = None
+        self.checkpoint_sink: Callable[[int, Planner], None] | None = None
+        self._resumable = False
+        self._last_checkpoint = 0
 
     # -- state -----------------------------------------------------------------------
     @property
@@ -403,7 +410,14 @@ class Planner:
         return self.grid.covered_count >= self._target_count()
 
     def blocks(self) -> Iterator[SampleBlock]:
-        """Lazily yield blocks of samples until the stop condition holds (or forever)."""
+        """Lazily yield blocks of samples until the stop condition holds (or forever).
+
+        On a planner made by :meth:`checkpoint`, continues from the checkpoint instead:
+        the samples are then exactly those the original produced from that point on."""
+        if self._resumable:
+            self._resumable = False
+            yield from self._generate()
+            return
         if self.blocks_emitted:
             raise RuntimeError("a Planner generates once; make a new one to replan")
         yield self._approach()
@@ -411,7 +425,36 @@ class Planner:
             on_start = getattr(tech, "on_start", None)  # optional hook (e.g. scaling)
             if on_start is not None:
                 on_start(self)
+        yield from self._generate()
+
+    def checkpoint(self) -> Planner:
+        """A copy of this planner whose ``blocks()`` continues from here (the next sample
+        is number ``samples_emitted``). Only meaningful between motion blocks, which is
+        where ``blocks()`` calls ``checkpoint_sink``; immutable heavy parts (environment,
+        free space, free-cell mask, configuration) are shared, not copied. The copy
+        itself makes no checkpoints, and :meth:`checkpoint` of it gives a fresh copy."""
+        memo: dict[int, Any] = {id(self.checkpoint_sink): None}
+        for obj in (self.env, self.free_space, self.config, self.vehicle, self.sensor,
+                    self.stop, self.grid.free, getattr(self.grid, "env", None),
+                    getattr(self.grid, "sensor", None)):  # fmt: skip
+            if obj is not None:
+                memo[id(obj)] = obj
+        copy_ = copy.deepcopy(self, memo)
+        copy_.checkpoint_sink = None
+        copy_.checkpoint_every_samples = None
+        copy_._resumable = True
+        return copy_
+
+    def _generate(self) -> Iterator[SampleBlock]:
+        every = self.checkpoint_every_samples
         while not self._stopped():
+            if (
+                every
+                and self.checkpoint_sink is not None
+                and self.samples_emitted - self._last_checkpoint >= every
+            ):
+                self._last_checkpoint = self.samples_emitted
+                self.checkpoint_sink(self.samples_emitted, self.checkpoint())
             block = self._motion_block(self.config.block_steps)
             if len(block):
                 yield block
