@@ -436,3 +436,27 @@ def test_a_checkpoint_continues_with_the_same_samples(over, patrol):
         c = made[0][1]
         list(itertools.islice(c.blocks(), 1))
         list(itertools.islice(c.blocks(), 1))
+
+
+def test_checkpoints_share_the_static_grid_sized_arrays():
+    """A checkpoint copies the coverage state, not the zones or per-cell geometry."""
+    import pickle
+
+    from uavchaos.planning.environment import Environment
+
+    env = Environment.rectangle(300.0, 300.0, start_ne=(5.0, 5.0))
+    cfg = PlannerConfig(seed=1, transit="logistic", techniques=("orientation", "chase"), c=1.0)
+    p = Planner(env, config=cfg, stop=StopCondition(max_time_s=300.0))
+    made: list = []
+    p.checkpoint_every_samples = 500
+    p.checkpoint_sink = lambda seq, c: made.append(c)
+    for _ in p.blocks():
+        pass
+    a, b = made[-1], made[-1].checkpoint()
+    za, zb = a.techniques[1], b.techniques[1]
+    assert za._zones is zb._zones
+    assert za.frontier["inside"] is zb.frontier["inside"]
+    assert a.grid.covered is not b.grid.covered
+    assert a.grid.free is b.grid.free
+    cells = a.grid.free.size
+    assert len(pickle.dumps(a)) < 3 * cells + 200_000  # masks, not float arrays per cell

@@ -39,6 +39,7 @@ documented in docs/hybrid.md):
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Generator, Iterator, Sequence
 from dataclasses import dataclass
@@ -610,11 +611,7 @@ class MapZoning:
 
     def on_start(self, planner: Any) -> None:
         self._count_before = planner.grid.covered_count
-        self._zones = Zones(planner, self.zones_shape)
-        north, east = planner.grid.cell_centres_ne()
-        centres = (east.ravel(), north.ravel())
-        self.frontier["centres"] = centres
-        self.frontier["inside"] = shapely.contains_xy(planner.free_space.geometry, *centres)
+        self._build_static(planner)
         if self.frontier["window_m"] == "auto":
             self.frontier["window_m"] = auto_window_m(planner.grid.shape, planner.grid.cell_m)
         self._walker = make_walker(
@@ -625,6 +622,42 @@ class MapZoning:
             self.transit_sign,
         )
 
+    # The zones and the per-cell centres / free-region mask depend only on the planner's
+    # fixed geometry: a planner checkpoint (deepcopy) shares them, a pickled one leaves
+    # them out and rebuilds them on its first block (they are grid-sized arrays, tens of
+    # MB on a large area, which every checkpoint would otherwise copy).
+    _STATIC_FRONTIER = ("centres", "inside")
+
+    def _build_static(self, planner: Any) -> None:
+        self._zones = Zones(planner, self.zones_shape)
+        north, east = planner.grid.cell_centres_ne()
+        centres = (east.ravel(), north.ravel())
+        self.frontier["centres"] = centres
+        self.frontier["inside"] = shapely.contains_xy(planner.free_space.geometry, *centres)
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> MapZoning:
+        new = self.__class__.__new__(self.__class__)
+        memo[id(self)] = new
+        for k, v in self.__dict__.items():
+            if k == "_zones":
+                new.__dict__[k] = v
+            elif k == "frontier":
+                new.__dict__[k] = {
+                    fk: fv if fk in self._STATIC_FRONTIER else copy.deepcopy(fv, memo)
+                    for fk, fv in v.items()
+                }
+            else:
+                new.__dict__[k] = copy.deepcopy(v, memo)
+        return new
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state["_zones"] = None
+        state["frontier"] = {
+            k: v for k, v in self.frontier.items() if k not in self._STATIC_FRONTIER
+        }
+        return state
+
     def wants_transit(self, planner: Any, block: SampleBlock) -> bool:
         grid = planner.grid
         count = grid.covered_count
@@ -634,8 +667,10 @@ class MapZoning:
         return not criterion_holds(count - before, visited, total - before, total, self.c)
 
     def after_block(self, planner: Any, block: SampleBlock) -> Iterator[SampleBlock]:
-        if self._zones is None:
+        if self._walker is None:  # never started (a planner without on_start calls)
             self.on_start(planner)
+        elif self._zones is None:  # unpickled: rebuild the static parts
+            self._build_static(planner)
         if block.phase == "flow" and self.wants_transit(planner, block):
             for _ in range(self.chain):
                 reached = yield from self.transit(planner)
