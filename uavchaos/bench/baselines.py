@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 from uavchaos.bench._report import RESULTS_DIR, machine_line, md_table
-from uavchaos.bench.thesis import Spec, fmt_iqr, fmt_s, run_all, summarize
+from uavchaos.bench.thesis import Spec, fmt_iqr, fmt_s, pe_txt, run_all, summarize
 
 DESCRIPTION = "boustrophedon / random walk / Levy walk vs chaotic planners, with lower bounds"
 
@@ -101,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
     cpu_min = sum(r.wall_s for rs in results.values() for r in rs) / 60.0
     header = [
         "preset", "planner", "t90 median [IQR] (s)", "reached", "lower bound (s)",
-        "median / bound", "30 s pred. err. CV / circle (m)", "heading LE (1/s)",
+        "median / bound", "30 s pred. err. CV / circle / pattern (m)", "heading LE (1/s)",
     ]  # fmt: skip
     body = []
     unsafe = 0
@@ -116,7 +116,7 @@ def run(args: argparse.Namespace) -> int:
             body.append([
                 preset, name, fmt_iqr(s), f"{s['reached']}/{s['n']}", fmt_s(bound),
                 f"{ratio:.2f}" if ratio < 1e9 else "-",
-                f"{s['pe_cv']:.1f} / {s['pe_circle']:.1f}", f"{s['lyap']:.3f}",
+                pe_txt(s), f"{s['lyap']:.3f}",
             ])  # fmt: skip
     md = (
         "# Baselines on the thesis presets\n\n"

@@ -107,6 +107,7 @@ class RunOut:
     transit_frac: float
     path: dict[str, np.ndarray] | None = None
     goals: list[tuple[float, float]] = field(default_factory=list)
+    pe_analog_m: float = math.nan  # the pattern-aware observer (unpredictability.py)
 
 
 def geofence_ok(env: Any, east_m: np.ndarray, north_m: np.ndarray) -> np.ndarray:
@@ -146,7 +147,7 @@ def run_spec(args: tuple[Spec, int | None, bool]) -> RunOut:
             goals.extend(getattr(tech, "goals", []))
     wall = time.perf_counter() - t0
     times = {r: res.time_to(r) for r in RATES}
-    pe = prediction_error(res.t_s, res.north_m, res.east_m)
+    pe = prediction_error(res.t_s, res.north_m, res.east_m, analog=True)
     lyap = lyapunov_heading(res.t_s, res.north_m, res.east_m)
     inside = geofence_ok(env, res.east_m, res.north_m)
     dt = np.diff(res.t_s)
@@ -178,6 +179,7 @@ def run_spec(args: tuple[Spec, int | None, bool]) -> RunOut:
         float(np.mean(res.phase == "transit")),
         path,
         goals,
+        pe.analog_m,
     )
 
 
@@ -296,6 +298,7 @@ def summarize(runs: list[RunOut], rate: float = 0.9) -> dict[str, Any]:
         "n": int(ts.size),
         "pe_cv": float(np.nanmedian([r.pe_cv_m for r in seeded])) if seeded else math.nan,
         "pe_circle": float(np.nanmedian([r.pe_circle_m for r in seeded])) if seeded else math.nan,
+        "pe_analog": _nanmedian([getattr(r, "pe_analog_m", math.nan) for r in seeded]),
         "lyap": float(np.nanmedian([r.lyap for r in seeded])) if seeded else math.nan,
         "unsafe": sum(r.unsafe for r in runs),
         "max_speed": max((r.max_speed for r in runs), default=0.0),
@@ -310,6 +313,19 @@ def fmt_s(v: float | None) -> str:
     if v >= 1e5:
         return f"{v:.3g}"
     return f"{v:,.0f}"
+
+
+def _nanmedian(vals: list[float]) -> float:
+    a = np.asarray(vals, dtype=float)
+    a = a[np.isfinite(a)]
+    return float(np.median(a)) if a.size else math.nan
+
+
+def pe_txt(s: dict[str, Any]) -> str:
+    """The three observers' median 30 s errors: CV / circle / pattern-aware."""
+    pat = s.get("pe_analog", math.nan)
+    pat_txt = f"{pat:.1f}" if math.isfinite(pat) else "-"
+    return f"{s['pe_cv']:.1f} / {s['pe_circle']:.1f} / {pat_txt}"
 
 
 def fmt_iqr(s: dict[str, Any]) -> str:
@@ -502,7 +518,7 @@ def table3_markdown(rows, results, only_standard: bool) -> tuple[str, list[str]]
     header = [
         "system", "techniques", "preset", "sensing (m)", "f", "c", "index",
         "thesis t90 (s)", "thesis impr. %", "ours, thesis start", "ours median [IQR]",
-        "reached", "ours impr. % (medians)", "30 s pred. err. CV / circle (m)",
+        "reached", "ours impr. % (medians)", "30 s pred. err. CV / circle / pattern (m)",
         "heading LE (1/s)", "vs thesis",
     ]  # fmt: skip
     body, notes = [], []
@@ -532,7 +548,7 @@ def table3_markdown(rows, results, only_standard: bool) -> tuple[str, list[str]]
             row["sensing_range_m"], row["f"] or "-", row["c"] or "-", row["initial_index"],
             fmt_s(thesis), row["improvement_pct"] or "-", fmt_s(s["start"]), fmt_iqr(s),
             f"{s['reached']}/{s['n']}", imp_txt,
-            f"{s['pe_cv']:.1f} / {s['pe_circle']:.1f}", f"{s['lyap']:.3f}", flag,
+            pe_txt(s), f"{s['lyap']:.3f}", flag,
         ])  # fmt: skip
     return md_table(header, body), notes
 
@@ -561,12 +577,17 @@ def table2_markdown(t2rows, specs, results) -> tuple[str, list[str]]:
 
 
 def unpred_line(specs: dict[str, Spec], results) -> str:
-    header = ["column", "reached 90 %", "30 s pred. err. CV / circle (m)", "heading LE (1/s)"]
+    header = [
+        "column",
+        "reached 90 %",
+        "30 s pred. err. CV / circle / pattern (m)",
+        "heading LE (1/s)",
+    ]
     body = []
     for c, sp in specs.items():
         s = summarize(results[sp.key])
         body.append(
-            [c, f"{s['reached']}/{s['n']}", f"{s['pe_cv']:.1f} / {s['pe_circle']:.1f}",
+            [c, f"{s['reached']}/{s['n']}", pe_txt(s),
              f"{s['lyap']:.3f}"]
         )  # fmt: skip
     return md_table(header, body)
@@ -1004,7 +1025,7 @@ def lorenz_summary(specs2, results) -> str:
         f"- Lorenz-Henon, our frontier transit (c = 1, 30 legs, ni = 5001): median "
         f"{fmt_iqr(ours)} s, reached {ours['reached']}/{ours['n']}, improvement "
         f"{_impr_txt(ours['median'], meds[best_k], cap)} %; 30 s prediction error "
-        f"{ours['pe_cv']:.1f} / {ours['pe_circle']:.1f} m",
+        f"{pe_txt(ours)} m (CV / circle / pattern)",
     ]
     if not math.isfinite(meds[best_k]):
         lines.append(
@@ -1016,8 +1037,8 @@ def lorenz_summary(specs2, results) -> str:
 
 def ideas_markdown(ideas, results) -> str:
     header = [
-        "idea", "settings", "median t90 (s) [IQR]", "reached", "30 s pred. err. CV / circle (m)",
-        "heading LE (1/s)", "transit share",
+        "idea", "settings", "median t90 (s) [IQR]", "reached",
+        "30 s pred. err. CV / circle / pattern (m)", "heading LE (1/s)", "transit share",
     ]  # fmt: skip
     body = []
     best = None
@@ -1026,7 +1047,7 @@ def ideas_markdown(ideas, results) -> str:
         s = summarize(results[spec.key])
         body.append([
             idea, settings, fmt_iqr(s), f"{s['reached']}/{s['n']}",
-            f"{s['pe_cv']:.1f} / {s['pe_circle']:.1f}", f"{s['lyap']:.3f}",
+            pe_txt(s), f"{s['lyap']:.3f}",
             f"{100 * s['transit']:.0f} %",
         ])  # fmt: skip
         if spec.baseline:
@@ -1045,6 +1066,17 @@ def ideas_markdown(ideas, results) -> str:
             f"0.8 x the random walk's = {need:.1f} m: "
             + ("**met**." if got >= need else "**not met**.")
         )
+        pat, bar_pat = best[1].get("pe_analog", math.nan), bar.get("pe_analog", math.nan)
+        if math.isfinite(pat) and math.isfinite(bar_pat):
+            verdict += (
+                f" The pattern-aware observer (analogues, up to rotation and mirror) predicts "
+                f"it to {pat:.1f} m and the random walk to {bar_pat:.1f} m: "
+                + (
+                    "still at least 0.8 x."
+                    if pat >= 0.8 * bar_pat
+                    else "below 0.8 x, its pattern is seen through."
+                )
+            )
     return (
         "## Past the thesis: 50m-0obs, ideas of ours (medians over the seeds)\n\n"
         "Thesis best: 4,980 s (one run); 1 m-swath lower bound 2,250 s; the bar for "
@@ -1055,8 +1087,11 @@ def ideas_markdown(ideas, results) -> str:
         "hops between uncovered cells 1.5-2 m apart, and its path becomes a row-by-row, "
         "sweep-like pattern with chaotic jitter (fig_ours_50m.png). The two generic "
         "observers rate it as hard to predict for the same reason they rate a lawnmower "
-        "sweep so (it reverses at row ends, see baselines.md); an observer who knows the "
-        "pattern would do better. The 30-leg chase (about half of the time on the Arnold "
+        "sweep so (it reverses at row ends, see baselines.md). The third, pattern-aware "
+        "observer is the test of that: it predicts a boustrophedon sweep to a few "
+        "centimetres (baselines.md), so its column says how much of a planner's "
+        "unpredictability survives an observer who has learnt the planner's habits. "
+        "The 30-leg chase (about half of the time on the Arnold "
         "flow) is the variant whose path still looks chaotic; it reaches 90 % in about "
         "3,700 s, below the thesis' 4,980 s. Lorenz-based planners are predictable 30 s "
         "ahead (about 1-2 m) because the Lorenz robot circles within a few metres: the "

@@ -19,6 +19,17 @@ two figures next to its coverage time:
    least-squares fit of the unwrapped angle; falls back to (a) when the circle is
    degenerate). The figure is the median error over the run, sampled every
    ``stride_s`` (5 s). Larger is better for surveillance.
+3. **Pattern-aware observer** (ours; the *method of analogues*, E. N. Lorenz,
+   "Atmospheric predictability as revealed by naturally occurring analogues", J. Atmos.
+   Sci. 26, 1969): an observer who has watched the whole path so far looks for the past
+   30 s stretch whose shape best matches the last 30 s, up to a rotation and a mirror
+   image (closed-form 2-D Procrustes fit), and predicts that the robot now does what it
+   did after that stretch, rotated and mirrored the same way. It sees through any
+   pattern that repeats in shape, wherever and in whatever direction it recurs: sweep
+   lanes and their turns, repeated loops, a chase that has settled into a sweep, which
+   the two generic observers above over-rate (a lawnmower turns at every lane end).
+   Bounded cost: at most ``max_queries`` query times, spread over the run, each against
+   the last ``memory_s`` of history.
 """
 
 from __future__ import annotations
@@ -27,6 +38,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from numpy.lib.stride_tricks import sliding_window_view
 from scipy.spatial import cKDTree
 
@@ -101,14 +113,101 @@ def lyapunov_heading(
 
 @dataclass(frozen=True)
 class PredictionError:
-    """Median error (m) of each observer over the run, and the better of the two."""
+    """Median error (m) of each observer over the run; ``best_m``: the better of the
+    constant-velocity and circle observers (issue 3's measure); ``analog_m``: the
+    pattern-aware observer (NaN when not computed or the run is too short)."""
 
     cv_m: float
     circle_m: float
+    analog_m: float = math.nan
 
     @property
     def best_m(self) -> float:
         return float(min(self.cv_m, self.circle_m))
+
+
+@njit(cache=True)
+def _analog_errors(P, w, h, queries, memory):
+    """Error of the analogue prediction at each query index q (see module doc, 3):
+    P (N, 2) positions every dt; windows of w points; horizon h steps."""
+    out = np.full(queries.shape[0], np.nan)
+    Q = np.empty((w, 2))
+    for k in range(queries.shape[0]):
+        q = queries[k]
+        sq = 0.0
+        for i in range(w):
+            Q[i, 0] = P[q - w + 1 + i, 0] - P[q, 0]
+            Q[i, 1] = P[q - w + 1 + i, 1] - P[q, 1]
+            sq += Q[i, 0] * Q[i, 0] + Q[i, 1] * Q[i, 1]
+        best = np.inf
+        bj = -1
+        ba = 0.0
+        bb = 0.0
+        bmirror = False
+        for j in range(max(w - 1, q - memory), q - h + 1):  # its future is already seen
+            a = 0.0
+            b = 0.0
+            am = 0.0
+            bm = 0.0
+            sc = 0.0
+            for i in range(w):
+                cx = P[j - w + 1 + i, 0] - P[j, 0]
+                cy = P[j - w + 1 + i, 1] - P[j, 1]
+                qx = Q[i, 0]
+                qy = Q[i, 1]
+                a += qx * cx + qy * cy
+                b += qy * cx - qx * cy
+                am += qx * cx - qy * cy  # the stretch mirrored (y -> -y) first
+                bm += qy * cx + qx * cy
+                sc += cx * cx + cy * cy
+            r = sq + sc - 2.0 * math.sqrt(a * a + b * b)
+            rm = sq + sc - 2.0 * math.sqrt(am * am + bm * bm)
+            if r < best:
+                best, bj, ba, bb, bmirror = r, j, a, b, False
+            if rm < best:
+                best, bj, ba, bb, bmirror = rm, j, am, bm, True
+        if bj < 0:
+            continue
+        fx = P[bj + h, 0] - P[bj, 0]
+        fy = P[bj + h, 1] - P[bj, 1]
+        if bmirror:
+            fy = -fy
+        th = math.atan2(bb, ba)
+        c = math.cos(th)
+        sn = math.sin(th)
+        px = P[q, 0] + fx * c - fy * sn
+        py = P[q, 1] + fx * sn + fy * c
+        out[k] = math.hypot(px - P[q + h, 0], py - P[q + h, 1])
+    return out
+
+
+def analog_prediction_error(
+    t_s: np.ndarray,
+    north_m: np.ndarray,
+    east_m: np.ndarray,
+    window_s: float = 30.0,
+    horizon_s: float = 30.0,
+    stride_s: float = 5.0,
+    dt_s: float = 1.0,
+    min_history_s: float = 120.0,
+    memory_s: float = 3600.0,
+    max_queries: int = 400,
+) -> float:
+    """Median 30 s-ahead error (m) of the pattern-aware observer (module doc, 3)."""
+    _, n, e = resample(t_s, north_m, east_m, dt_s)
+    w = int(round(window_s / dt_s)) + 1
+    h = int(round(horizon_s / dt_s))
+    s = max(1, int(round(stride_s / dt_s)))
+    first = max(w - 1 + h, int(round(min_history_s / dt_s)))
+    queries = np.arange(first, n.size - h, s, dtype=np.int64)
+    if queries.size == 0:
+        return math.nan
+    if queries.size > max_queries:
+        queries = queries[np.linspace(0, queries.size - 1, max_queries).round().astype(np.int64)]
+    P = np.ascontiguousarray(np.column_stack([e, n]), dtype=np.float64)
+    errs = _analog_errors(P, w, h, queries, int(round(memory_s / dt_s)))
+    errs = errs[np.isfinite(errs)]
+    return float(np.median(errs)) if errs.size else math.nan
 
 
 def prediction_error(
@@ -119,14 +218,21 @@ def prediction_error(
     horizon_s: float = 30.0,
     stride_s: float = 5.0,
     dt_s: float = 1.0,
+    analog: bool = False,
 ) -> PredictionError:
-    """Median 30 s-ahead error of the constant-velocity and best-fit-circle observers."""
+    """Median 30 s-ahead error of the constant-velocity and best-fit-circle observers
+    (and, with ``analog``, of the pattern-aware one)."""
+    pe_analog = (
+        analog_prediction_error(t_s, north_m, east_m, window_s, horizon_s, stride_s, dt_s)
+        if analog
+        else math.nan
+    )
     _, n, e = resample(t_s, north_m, east_m, dt_s)
     w = int(round(window_s / dt_s)) + 1
     h = int(round(horizon_s / dt_s))
     s = max(1, int(round(stride_s / dt_s)))
     if n.size < w + h + 1:
-        return PredictionError(math.nan, math.nan)
+        return PredictionError(math.nan, math.nan, pe_analog)
     P = np.column_stack([e, n])
     starts = np.arange(0, n.size - w - h + 1, s)
     win = sliding_window_view(P, (w, 2))[:, 0][starts]  # (k, w, 2)
@@ -161,4 +267,4 @@ def prediction_error(
     degenerate = ~good | ~np.isfinite(r) | (r > 20.0 * np.maximum(path_len, 1e-6))
     c_pred[degenerate] = cv_pred[degenerate]
     c_err = np.linalg.norm(c_pred - actual, axis=1)
-    return PredictionError(float(np.median(cv_err)), float(np.median(c_err)))
+    return PredictionError(float(np.median(cv_err)), float(np.median(c_err)), pe_analog)
