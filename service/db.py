@@ -35,6 +35,15 @@ CREATE TABLE IF NOT EXISTS missions (
     error           TEXT
 );
 CREATE INDEX IF NOT EXISTS missions_owner ON missions (owner, created_at);
+CREATE TABLE IF NOT EXISTS flights (
+    id              TEXT PRIMARY KEY,
+    mission_id      TEXT NOT NULL,
+    created_at      TEXT NOT NULL,
+    updated_at      TEXT NOT NULL,
+    status          TEXT NOT NULL,
+    state_json      TEXT NOT NULL
+);
+CREATE INDEX IF NOT EXISTS flights_mission ON flights (mission_id, created_at);
 CREATE TABLE IF NOT EXISTS checkpoints (
     mission_id      TEXT NOT NULL,
     seq             INTEGER NOT NULL,
@@ -189,6 +198,43 @@ class MissionStore:
                 " laps = ?, updated_at = ? WHERE id = ? AND samples < ?",
                 (samples, t_s, coverage, json.dumps(times), laps, now_iso(), mission_id, samples),
             )
+
+    def put_flight(self, flight_id: str, mission_id: str, status: str, state: dict) -> None:
+        """Insert or update a flight's last known state (the API's FlightOut as JSON)."""
+        now = now_iso()
+        with self._lock, self._conn:
+            self._conn.execute(
+                "INSERT INTO flights (id, mission_id, created_at, updated_at, status, state_json)"
+                " VALUES (?, ?, ?, ?, ?, ?) ON CONFLICT(id) DO UPDATE SET"
+                " updated_at = excluded.updated_at, status = excluded.status,"
+                " state_json = excluded.state_json",
+                (flight_id, mission_id, now, now, status, json.dumps(state)),
+            )
+
+    def flights(self, mission_id: str) -> list[dict]:
+        """Stored flight states of a mission, oldest first."""
+        with self._lock:
+            rows = self._conn.execute(
+                "SELECT state_json FROM flights WHERE mission_id = ? ORDER BY created_at, id",
+                (mission_id,),
+            ).fetchall()
+        return [json.loads(r[0]) for r in rows]
+
+    def interrupt_flights(self, reason: str) -> int:
+        """Flights left connecting/flying by an earlier process: now failed, with why."""
+        with self._lock, self._conn:
+            rows = self._conn.execute(
+                "SELECT id, state_json FROM flights WHERE status IN ('connecting', 'flying')"
+            ).fetchall()
+            for fid, text in rows:
+                state = json.loads(text)
+                state.update(status="failed", error=reason, link_up=False)
+                self._conn.execute(
+                    "UPDATE flights SET status = 'failed', state_json = ?, updated_at = ?"
+                    " WHERE id = ?",
+                    (json.dumps(state), now_iso(), fid),
+                )
+        return len(rows)
 
     def put_checkpoint(
         self, mission_id: str, seq: int, version: str, blob: bytes, keep: int

@@ -56,6 +56,9 @@ def create_app(
         if settings.gil_switch_interval_s is not None:
             sys.setswitchinterval(settings.gil_switch_interval_s)
         registry.resume_all()
+        # a flight's MAVLink link lives in its process: the ones an earlier process left
+        # flying are over (the vehicle's own failsafe took it once the setpoints stopped)
+        store.interrupt_flights("the service stopped during the flight")
         try:
             yield
         finally:

@@ -121,3 +121,36 @@ def test_bad_signing_key_in_settings_is_refused(tmp_path) -> None:
 
     with pytest.raises(ValidationError):
         Settings(db_path=tmp_path / "x.sqlite3", mavlink_signing_key_hex="zz")
+
+
+@pytest.mark.timeout(120)
+def test_flights_are_kept_in_the_database_across_a_restart(tmp_path) -> None:
+    px4, px4_url = start_mock("px4", port=free_udp_port())
+    try:
+        with client(tmp_path) as c:
+            m = create(c, _mission(3.0))
+            r = c.post(f"/v1/missions/{m['id']}/flights", json={"connection": px4_url})
+            assert r.status_code == 201, r.text
+            f = r.json()
+            url = f"/v1/missions/{m['id']}/flights/{f['id']}"
+            done = _poll(c, url, lambda x: x["status"] in ("completed", "failed"))
+            assert done["status"] == "completed", done
+            # a flight an earlier process left in the air (it died mid-flight)
+            c.app.state.store.put_flight(
+                "00000000000000aa", m["id"], "flying", {**done, "id": "00000000000000aa",
+                                                        "status": "flying", "error": None},
+            )  # fmt: skip
+    finally:
+        px4.close()
+    with client(tmp_path) as c:  # a new process on the same SQLite file
+        items = c.get(f"/v1/missions/{m['id']}/flights").json()["items"]
+        assert [x["id"] for x in items] == [f["id"], "00000000000000aa"]
+        again = c.get(url).json()
+        assert again["status"] == "completed"
+        assert again["coverage"] == done["coverage"]
+        assert again["setpoints_sent"] == done["setpoints_sent"]
+        lost = c.get(f"/v1/missions/{m['id']}/flights/00000000000000aa").json()
+        assert lost["status"] == "failed"
+        assert lost["error"] == "the service stopped during the flight"
+        assert c.delete(url).json()["status"] == "completed"  # over: nothing to end
+        assert c.get(f"/v1/missions/{m['id']}/flights/00000000000000bb").status_code == 404

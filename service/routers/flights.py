@@ -4,14 +4,18 @@
 seed, so it is the same plan the waypoints stream serves) in PX4 OFFBOARD / ArduPilot
 GUIDED; ``GET`` reports link state, mode, armed, the vehicle's reported position and the
 coverage measured from the reported positions; ``DELETE`` ends the flight with the end
-action (land or RTL). Flights live in this process (``app.state.flights``); they are not
-persisted and end with the service.
+action (land or RTL). A flight's link lives in this process (``app.state.flights``); its
+state is written to the SQLite file at every status change and every
+``PERSIST_INTERVAL_S`` while it flies, so flights stay listed after a restart (those an
+earlier process left flying are reported failed, "the service stopped during the
+flight"). Finished flights leave memory beyond the latest ``MAX_FINISHED_IN_MEMORY``.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import logging
 import math
 import queue
 import secrets
@@ -29,8 +33,11 @@ from service.errors import responses
 from uavchaos.errors import InvalidInputError
 
 router = APIRouter(prefix="/v1/missions", tags=["flights"])
+log = logging.getLogger("uavchaos.service")
 
 MAX_FLIGHTS = 64
+MAX_FINISHED_IN_MEMORY = 64
+PERSIST_INTERVAL_S = 1.0
 _SENTINEL = object()
 
 
@@ -146,8 +153,11 @@ class Flight:
         inputs: Any,
         planner: Any,
         default_signing_key_hex: str | None = None,
+        store: Any = None,
     ) -> None:
         from uavchaos.planning.coverage import CoverageGrid
+
+        self.store = store
 
         key_hex = body.signing_key_hex or default_signing_key_hex
         self.signing_key = bytes.fromhex(key_hex) if key_hex else None
@@ -200,7 +210,12 @@ class Flight:
             if self._cancelled:
                 self.flight.cancel()
             self.status = "flying"
-            report = await self.flight.run()
+            self.persist()
+            saver = asyncio.create_task(self._persist_while_flying())
+            try:
+                report = await self.flight.run()
+            finally:
+                saver.cancel()
             self.status = "cancelled" if report.outcome == "cancelled" else "completed"
         except asyncio.CancelledError:
             self.status = "cancelled"
@@ -213,6 +228,23 @@ class Flight:
                 self._samples.close()
             if self.drone is not None:
                 await self.drone.close()
+            self.persist()
+
+    async def _persist_while_flying(self) -> None:
+        while True:
+            await asyncio.sleep(PERSIST_INTERVAL_S)
+            self.persist()
+
+    def persist(self) -> None:
+        """Write the flight's current state to the database (no-op without a store)."""
+        if self.store is None:
+            return
+        try:
+            self.store.put_flight(
+                self.id, self.mission_id, self.status, self.out().model_dump(mode="json")
+            )
+        except Exception:  # the record is a convenience: never fail the flight for it
+            log.exception("flight %s: could not store its state", self.id)
 
     def cancel(self) -> None:
         self._cancelled = True
@@ -330,10 +362,28 @@ async def create_flight(
 
         raise LimitExceeded(429, "", f"{MAX_FLIGHTS} flights are active")
     planner = await run_in_threadpool(registry.factory, inputs)
-    flight = Flight(row.id, body, inputs, planner, settings.mavlink_signing_key_hex)
+    store = request.app.state.store
+    flight = Flight(row.id, body, inputs, planner, settings.mavlink_signing_key_hex, store)
+    finished = [k for k, f in flights.items() if f.status not in ("connecting", "flying")]
+    for k in finished[: max(0, len(finished) - MAX_FINISHED_IN_MEMORY + 1)]:
+        del flights[k]  # their last state is in the database
     flights[flight.id] = flight
+    flight.persist()
     flight.task = asyncio.create_task(flight.run())
     return flight.out()
+
+
+def _stored(request: Request, mission_id: str) -> list[FlightOut]:
+    """The mission's flights known only to the database (earlier processes, evicted)."""
+    live = _flights(request)
+    out = []
+    for state in request.app.state.store.flights(mission_id):
+        if state.get("id") not in live:
+            try:
+                out.append(FlightOut.model_validate(state))
+            except ValueError:  # a record written by an incompatible version
+                continue
+    return out
 
 
 @router.get(
@@ -343,7 +393,8 @@ async def create_flight(
     responses=responses(401, 404),
 )
 async def list_flights(row: MissionRowDep, request: Request) -> FlightList:
-    return FlightList(items=[f.out() for f in _flights(request).values() if f.mission_id == row.id])
+    live = [f.out() for f in _flights(request).values() if f.mission_id == row.id]
+    return FlightList(items=_stored(request, row.id) + live)
 
 
 @router.get(
@@ -354,6 +405,10 @@ async def list_flights(row: MissionRowDep, request: Request) -> FlightList:
 )
 async def get_flight(row: MissionRowDep, flight_id: FlightIdPath, request: Request) -> FlightOut:
     flight = _flights(request).get(flight_id)
+    if flight is None:
+        for stored in _stored(request, row.id):
+            if stored.id == flight_id:
+                return stored
     if flight is None or flight.mission_id != row.id:
         raise _not_found(flight_id)
     return flight.out()
@@ -368,6 +423,10 @@ async def get_flight(row: MissionRowDep, flight_id: FlightIdPath, request: Reque
 )
 async def end_flight(row: MissionRowDep, flight_id: FlightIdPath, request: Request) -> FlightOut:
     flight = _flights(request).get(flight_id)
+    if flight is None:
+        for stored in _stored(request, row.id):
+            if stored.id == flight_id:
+                return stored  # already over (an earlier process, or finished)
     if flight is None or flight.mission_id != row.id:
         raise _not_found(flight_id)
     flight.cancel()
