@@ -7,9 +7,10 @@ import itertools
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
+from tests.test_planner import star_polygon
 from uavchaos.planning.environment import PRESETS, get_preset
 from uavchaos.planning.planner import Planner, PlannerConfig
 from uavchaos.planning.types import StopCondition
@@ -28,7 +29,8 @@ def check_safe(env, res, v: float = 1.0) -> None:
     assert (dt > 0).all()
     step = np.hypot(np.diff(res.north_m), np.diff(res.east_m))
     assert (step / dt).max() <= 1.05 * v
-    assert step.max() < 1.0  # no jump between consecutive samples
+    # no jump between consecutive samples (beyond the speed check: a sample every <= 1 s)
+    assert step.max() < max(1.0, 1.05 * v * 1.0)
 
 
 @settings(
@@ -119,3 +121,54 @@ def test_hybrid_beats_standard_in_50m_presets_over_seeds() -> None:
     summary = hybrid_50m_summary(n_seeds=20)
     assert all(row["improvement_pct"] > 0 for row in summary)
     assert np.mean([row["improvement_pct"] for row in summary]) >= 25.0
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=list(HealthCheck))
+@given(
+    area=star_polygon,
+    obstacles=st.lists(
+        st.tuples(
+            st.floats(-30, 30), st.floats(-30, 30), st.floats(0.5, 10), st.floats(0.5, 10),
+            st.floats(0, 90),
+        ),
+        max_size=4,
+    ),
+    techniques=st.sampled_from(TECHNIQUE_SETS),
+    transit=st.sampled_from(["logistic", "henon"]),
+    seed=st.one_of(st.none(), st.integers(0, 2**31)),
+    speed=st.floats(0.5, 8.0),
+    chain=st.sampled_from([1, 5, 200]),
+    goal=st.sampled_from(["deepest", "nearest"]),
+    window=st.sampled_from(["auto", "none", 6.0]),
+)  # fmt: skip
+def test_safety_invariant_hybrids_over_random_areas(
+    area, obstacles, techniques, transit, seed, speed, chain, goal, window
+):
+    """Every technique combination on random star areas with rotated obstacles: no
+    sample outside the area or in an obstacle, no segment through one, speed <= 1.05 v."""
+    from shapely import affinity
+    from shapely.geometry import LineString, box
+
+    from uavchaos.errors import InvalidInputError
+    from uavchaos.planning.environment import Environment
+    from uavchaos.planning.types import Vehicle
+
+    obs = tuple(affinity.rotate(box(x, y, x + w, y + h), a) for x, y, w, h, a in obstacles)
+    c = area.centroid
+    try:
+        env = Environment(area, obs, (c.y, c.x))
+        cfg = PlannerConfig(
+            transit=transit, techniques=techniques, seed=seed, c=1.0, block_steps=201,
+            extra={"frontier_chain": chain, "frontier_goal": goal, "frontier_window_m": window},
+        )  # fmt: skip
+        stop = StopCondition(max_time_s=300.0)
+        planner = Planner(env, Vehicle(speed_mps=speed), config=cfg, stop=stop)
+    except InvalidInputError:
+        assume(False)
+        return
+    res = planner.run()
+    check_safe(env, res, speed)
+    if len(res.t_s) > 1:
+        line = LineString(np.column_stack([res.east_m, res.north_m]))
+        for o in env.obstacles:
+            assert not line.intersects(o.buffer(-1e-6))
