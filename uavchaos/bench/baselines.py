@@ -6,8 +6,9 @@ is deterministic; random and Levy walks over named seeds), and on the 50 m prese
 by standard Arnold, the thesis' hybrid Arnold-Logistic and our frontier-chase hybrid.
 The table gives the time to 90 % (median and IQR, runs reaching it within the cap), the
 lower bound 0.9 x free area / (swath x v), and the unpredictability of every planner
-(30 s prediction error of the constant-velocity and best-fit-circle observers, largest
-Lyapunov exponent of the heading), written to ``docs/results/baselines.md``.
+(30 s prediction error of the constant-velocity, best-fit-circle and pattern-aware
+observers, largest Lyapunov exponent of the heading), written to
+``docs/results/baselines.md``.
 """
 
 from __future__ import annotations
@@ -134,15 +135,18 @@ def run(args: argparse.Namespace) -> int:
         f"Safety over every run: **{unsafe} samples** outside the area or inside an "
         f"obstacle; top speed between samples **{top:.4f} x v**.\n\n"
         + md_table(header, body)
-        + "\n\nReading the unpredictability columns: both observers are generic (they know "
-        "nothing of the planner). In the 50 m areas they rate the boustrophedon sweep as "
-        "hard to predict 30 s ahead because it reverses at every 49 m lane end; in the 200 m "
-        "areas its lanes are long and they predict it almost exactly (0 m). An observer who "
-        "knows the pattern predicts a sweep exactly everywhere, and a sweep's heading "
-        "Lyapunov exponent is an artefact of the finite (8 s) embedding. For the chaotic "
-        "planners and the walks the two figures are meaningful: the bar in issue 3 is "
-        ">= 0.8 x the random walk's prediction error (better observer: 7.7 m in 50m-0obs, "
-        "so 6.2 m).\n"
+        + "\n\nReading the unpredictability columns: the first two observers are generic "
+        "(constant velocity, best-fit circle; they know nothing of the planner). In the 50 m "
+        "areas they rate the boustrophedon sweep as hard to predict 30 s ahead because it "
+        "reverses at every 49 m lane end; in the 200 m areas its lanes are long and they "
+        "predict it almost exactly. The third, pattern-aware observer (the method of "
+        "analogues: the past 30 s stretch of the same shape, up to rotation and mirror, and "
+        "what followed it; `uavchaos/planning/unpredictability.py`) predicts the sweep to a "
+        "few centimetres everywhere: it is the test of whether a planner merely looks "
+        "irregular to a generic observer. A sweep's heading Lyapunov exponent is an artefact "
+        "of the finite (8 s) embedding. The bar in issue 3 is >= 0.8 x the random walk's "
+        "prediction error with the two generic observers (better observer: 7.7 m in "
+        "50m-0obs, so 6.2 m); the pattern-aware column is reported next to it.\n"
     )  # fmt: skip
     RESULTS_DIR.mkdir(parents=True, exist_ok=True)
     (RESULTS_DIR / "baselines.md").write_text(md)
