@@ -75,21 +75,13 @@ def clone_planner(template: Any) -> Any:
 
     Building a planner costs tens of milliseconds (free space, coverage grid, the initial
     state's chaos check); a copy costs ~0.1 ms and, the planner being deterministic,
-    generates the very same samples. Immutable heavy parts (environment, free space, the
-    grid's free mask, the configuration) are shared, not copied.
+    generates the very same samples (``Planner.checkpoint``: immutable heavy parts are
+    shared, not copied). Other planner types (baselines, test doubles) are deep-copied.
     """
-    memo: dict[int, Any] = {}
-    for name in ("env", "free_space", "config", "vehicle", "sensor", "stop"):
-        obj = getattr(template, name, None)
-        if obj is not None:
-            memo[id(obj)] = obj
-    grid = getattr(template, "grid", None)
-    if grid is not None:
-        for name in ("env", "sensor", "free"):
-            obj = getattr(grid, name, None)
-            if obj is not None:
-                memo[id(obj)] = obj
-    return copy.deepcopy(template, memo)
+    checkpoint = getattr(template, "checkpoint", None)
+    if checkpoint is not None:
+        return checkpoint()
+    return copy.deepcopy(template)
 
 
 # -- encoding ---------------------------------------------------------------------------

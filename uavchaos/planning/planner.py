@@ -429,10 +429,11 @@ class Planner:
 
     def checkpoint(self) -> Planner:
         """A copy of this planner whose ``blocks()`` continues from here (the next sample
-        is number ``samples_emitted``). Only meaningful between motion blocks, which is
-        where ``blocks()`` calls ``checkpoint_sink``; immutable heavy parts (environment,
-        free space, free-cell mask, configuration) are shared, not copied. The copy
-        itself makes no checkpoints, and :meth:`checkpoint` of it gives a fresh copy."""
+        is number ``samples_emitted``; from the start for a planner that has not
+        generated yet). Only meaningful between motion blocks, which is where
+        ``blocks()`` calls ``checkpoint_sink``; immutable heavy parts (environment, free
+        space, free-cell mask, configuration) are shared, not copied. The copy itself
+        makes no checkpoints, and :meth:`checkpoint` of it gives a fresh copy."""
         memo: dict[int, Any] = {id(self.checkpoint_sink): None}
         for obj in (self.env, self.free_space, self.config, self.vehicle, self.sensor,
                     self.stop, self.grid.free, getattr(self.grid, "env", None),
@@ -442,7 +443,7 @@ class Planner:
         copy_ = copy.deepcopy(self, memo)
         copy_.checkpoint_sink = None
         copy_.checkpoint_every_samples = None
-        copy_._resumable = True
+        copy_._resumable = self._resumable or self.blocks_emitted > 0
         return copy_
 
     def _generate(self) -> Iterator[SampleBlock]:
