@@ -59,8 +59,11 @@ class Settings(BaseSettings):
     #: window regenerates from the nearest checkpoint instead of from seq 0, and a patrol
     #: restarted with the same database continues from its latest stored checkpoint.
     checkpoint_samples: int = Field(50_000, ge=0)
-    #: Checkpoints kept in memory per mission (thinned to every other one when full).
+    #: Checkpoints kept in memory per mission (thinned to every other one when full),
+    #: and the memory they may take per mission (MiB; each holds a copy of the coverage
+    #: map, one byte per grid cell): the smaller bound wins, at least 2 are kept.
     max_checkpoints: int = Field(32, ge=2, le=10_000)
+    checkpoint_budget_mib: float = Field(16.0, gt=0, le=65_536)
     #: Checkpoints of a patrol kept in the database (the latest ones).
     stored_checkpoints: int = Field(4, ge=0, le=1_000)
     #: Progress is written to the database at most this often per mission (seconds).

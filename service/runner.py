@@ -333,7 +333,7 @@ class MissionRunner:
             if self._ckpts and seq <= self._ckpts[-1][0]:
                 return
             self._ckpts.append((seq, ckpt))
-            if len(self._ckpts) > self.settings.max_checkpoints:
+            if len(self._ckpts) > self._max_checkpoints(ckpt):
                 # thin out: every other one (the first kept), and space new ones wider
                 self._ckpts = self._ckpts[::2]
                 self._ckpt_every *= 2
@@ -345,6 +345,14 @@ class MissionRunner:
                 )
             except Exception:  # a checkpoint is an optimisation: never fail the mission
                 log.exception("mission %s: could not store the checkpoint at %d", self.id, seq)
+
+    def _max_checkpoints(self, ckpt: Any) -> int:
+        """How many checkpoints this mission keeps: ``max_checkpoints``, fewer when their
+        coverage maps would pass ``checkpoint_budget_mib`` (never fewer than 2)."""
+        grid = getattr(ckpt, "grid", None)
+        each = int(getattr(getattr(grid, "covered", None), "nbytes", 0)) + 65_536
+        budget = int(self.settings.checkpoint_budget_mib * 2**20)
+        return max(2, min(self.settings.max_checkpoints, budget // each))
 
     def _load_stored(self) -> None:
         """Checkpoints in the database (a patrol's, from an earlier process)."""

@@ -349,3 +349,17 @@ def test_stored_checkpoints_of_another_version_are_ignored(tmp_path):
             store.put_checkpoint(m["id"], seq, version, b"not a pickle", 4)
     with client(tmp_path, **settings) as c:
         assert ndjson_text(c, m["id"], from_seq=2500, limit=300) == whole[2500:2800]
+
+
+def test_checkpoint_memory_is_bounded_by_the_budget(tmp_path):
+    # a 20 m x 20 m area at 2 m cells is tiny: a budget of 0.2 MiB still allows a few
+    settings = dict(buffer_samples=300, checkpoint_samples=200, checkpoint_budget_mib=0.2)
+    with client(tmp_path, **settings) as c:
+        m = create(c, patrol_mission())
+        whole = ndjson_text(c, m["id"], limit=6000)
+        runner = c.app.state.registry.peek(m["id"])
+        cap = runner._max_checkpoints(runner._ckpts[-1][1])
+        assert 2 <= cap < 32  # (64 KiB + the map) per checkpoint: 3 fit in 0.2 MiB
+        assert 2 <= len(runner._ckpts) <= cap
+        s0 = max(s for s, _ in runner._ckpts if s < 5800)
+        assert ndjson_text(c, m["id"], from_seq=s0 + 3, limit=100) == whole[s0 + 3 : s0 + 103]
