@@ -126,6 +126,16 @@ class PredictionError:
         return float(min(self.cv_m, self.circle_m))
 
 
+def _observer_steps(t_s, north_m, east_m, window_s, horizon_s, stride_s, dt_s):
+    """The path every ``dt_s`` (north, east) and the observers' window length (points),
+    horizon and stride (steps)."""
+    _, n, e = resample(t_s, north_m, east_m, dt_s)
+    w = int(round(window_s / dt_s)) + 1
+    h = int(round(horizon_s / dt_s))
+    s = max(1, int(round(stride_s / dt_s)))
+    return n, e, w, h, s
+
+
 @njit(cache=True)
 def _analog_errors(P, w, h, queries, memory):
     """Error of the analogue prediction at each query index q (see module doc, 3):
@@ -194,10 +204,7 @@ def analog_prediction_error(
     max_queries: int = 400,
 ) -> float:
     """Median 30 s-ahead error (m) of the pattern-aware observer (module doc, 3)."""
-    _, n, e = resample(t_s, north_m, east_m, dt_s)
-    w = int(round(window_s / dt_s)) + 1
-    h = int(round(horizon_s / dt_s))
-    s = max(1, int(round(stride_s / dt_s)))
+    n, e, w, h, s = _observer_steps(t_s, north_m, east_m, window_s, horizon_s, stride_s, dt_s)
     first = max(w - 1 + h, int(round(min_history_s / dt_s)))
     queries = np.arange(first, n.size - h, s, dtype=np.int64)
     if queries.size == 0:
@@ -227,10 +234,7 @@ def prediction_error(
         if analog
         else math.nan
     )
-    _, n, e = resample(t_s, north_m, east_m, dt_s)
-    w = int(round(window_s / dt_s)) + 1
-    h = int(round(horizon_s / dt_s))
-    s = max(1, int(round(stride_s / dt_s)))
+    n, e, w, h, s = _observer_steps(t_s, north_m, east_m, window_s, horizon_s, stride_s, dt_s)
     if n.size < w + h + 1:
         return PredictionError(math.nan, math.nan, pe_analog)
     P = np.column_stack([e, n])
