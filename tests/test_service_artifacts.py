@@ -204,3 +204,31 @@ def test_planner_failures_are_not_500(tmp_path):
         assert r.status_code == 409 and "boom" in r.json()["detail"]
         assert c.get(f"/v1/missions/{m['id']}/artifacts/waypoints.csv").status_code == 409
         assert ndjson(c, m["id"], from_seq=0, limit=10) == []  # behind the window: ends
+
+
+def test_metrics_artifact_reports_coverage_and_unpredictability(tmp_path):
+    from uavchaos.planning.unpredictability import prediction_error
+
+    body = small_mission(stop={"target_coverage": None, "max_time_s": 600.0})
+    with client(tmp_path) as c:
+        m = create(c, body)
+        done = wait_finished(c, m["id"])
+        r = _art(c, m["id"], "metrics.json")
+        assert r.headers["content-type"] == "application/json"
+        got = r.json()
+        assert got["samples"] == done["total_samples"]
+        assert got["coverage"] == done["progress"]["coverage"]
+        assert 0 < got["covered_cells"] <= got["free_cells"]
+        assert got["max_speed_ratio"] <= 1.05
+        wps = ndjson(c, m["id"])
+        t, n, e = (np.array([w[k] for w in wps]) for k in ("t_s", "north_m", "east_m"))
+        path = float(np.hypot(np.diff(n), np.diff(e)).sum())
+        assert abs(got["path_length_m"] - path) < 1e-6 * path
+        pe = prediction_error(t, n, e, analog=True)
+        err = got["unpredictability"]["prediction_error_30s_m"]
+        assert err["constant_velocity"] == pe.cv_m and err["circle"] == pe.circle_m
+        assert err["pattern_aware"] == pe.analog_m > 0
+        assert got["unpredictability"]["heading_lyapunov_per_s"] is not None
+        short = _art(c, m["id"], "metrics.json", max_samples=50).json()  # 5 s of plan
+        assert short["samples"] == 50
+        assert short["unpredictability"]["prediction_error_30s_m"]["pattern_aware"] is None

@@ -1,5 +1,6 @@
-"""``/v1/missions/{id}/artifacts/{name}``: coverage.png, plan.geojson, waypoints.csv and
-a QGroundControl mission.plan.
+"""``/v1/missions/{id}/artifacts/{name}``: coverage.png, plan.geojson, waypoints.csv, a
+QGroundControl mission.plan and metrics.json (coverage, path and how predictable the
+path is: heading Lyapunov exponent and the three observers' 30 s prediction errors).
 
 Artifacts are built from the plan as generated so far (the whole plan once a finite
 mission completed; for a patrol, the samples generated up to now), regenerated from the
@@ -39,6 +40,7 @@ class ArtifactName(StrEnum):
     plan_geojson = "plan.geojson"
     waypoints_csv = "waypoints.csv"
     mission_plan = "mission.plan"
+    metrics_json = "metrics.json"
 
 
 MEDIA = {
@@ -46,6 +48,7 @@ MEDIA = {
     ArtifactName.plan_geojson: "application/geo+json",
     ArtifactName.waypoints_csv: "text/csv",
     ArtifactName.mission_plan: "application/json",
+    ArtifactName.metrics_json: "application/json",
 }
 
 _cache: OrderedDict[tuple[str, int, str], bytes] = OrderedDict()
@@ -104,6 +107,8 @@ def build_artifact(
         return json.dumps(export.plan_geojson(env, n, e, origin, props)).encode()
     if name is ArtifactName.waypoints_csv:
         return export.waypoints_csv(t, n, e, d, origin).encode()  # (the route streams it)
+    if name is ArtifactName.metrics_json:
+        return json.dumps(plan_metrics(t, n, e, grid, inputs.vehicle.speed_mps)).encode()
     assert origin is not None
     idx = export.decimate(
         env, n, e, tolerance_m=inputs.sensor.range_m / 2.0, max_points=max_qgc_items
@@ -117,6 +122,41 @@ def build_artifact(
         cruise_speed_mps=inputs.vehicle.speed_mps,
     )
     return json.dumps(plan, indent=2).encode()
+
+
+def plan_metrics(
+    t: np.ndarray, n: np.ndarray, e: np.ndarray, grid: Any, speed_mps: float
+) -> dict[str, Any]:
+    """What the plan so far achieves (uavchaos.planning.coverage) and how hard it is to
+    predict (uavchaos.planning.unpredictability); NaN (too short a plan) becomes null."""
+    from uavchaos.planning.coverage import path_length_m
+    from uavchaos.planning.unpredictability import lyapunov_heading, prediction_error
+
+    pe = prediction_error(t, n, e, analog=True)
+
+    def num(x: float) -> float | None:
+        return float(x) if np.isfinite(x) else None
+
+    dt = np.diff(t)
+    step = np.hypot(np.diff(n), np.diff(e))
+    top = float((step / dt).max()) if dt.size and (dt > 0).all() else 0.0
+    return {
+        "samples": int(t.size),
+        "duration_s": float(t[-1] - t[0]) if t.size else 0.0,
+        "coverage": float(grid.fraction),
+        "covered_cells": int(grid.covered_count),
+        "free_cells": int(grid.free_total),
+        "path_length_m": float(path_length_m(n, e)) if t.size > 1 else 0.0,
+        "max_speed_ratio": top / speed_mps if speed_mps > 0 else None,
+        "unpredictability": {
+            "heading_lyapunov_per_s": num(lyapunov_heading(t, n, e)),
+            "prediction_error_30s_m": {
+                "constant_velocity": num(pe.cv_m),
+                "circle": num(pe.circle_m),
+                "pattern_aware": num(pe.analog_m),
+            },
+        },
+    }
 
 
 @router.get(
