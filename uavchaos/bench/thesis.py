@@ -457,6 +457,14 @@ def arnold_ours_specs() -> list[Spec]:
     return out
 
 
+#: Our fastest chase: 1000 legs to the nearest uncovered cell >= 1.35 m away in any
+#: region (no minimum size), searched within 8 m of the robot (cheap legs).
+_CHASE_ANY: dict[str, Any] = {
+    "frontier_chain": 1000, "frontier_goal": "nearest", "frontier_min_m": 1.35,
+    "frontier_size_power": 0.0, "frontier_min_cells": 1, "frontier_window_m": 8.0,
+}  # fmt: skip
+
+
 def idea_specs() -> list[tuple[str, str, Spec]]:
     """Ideas past the thesis on the 50 m empty preset: (idea, settings, spec)."""
     base = {"system": "arnold", "index": 3, "transit": "logistic", "c": 1.0}
@@ -488,6 +496,10 @@ def idea_specs() -> list[tuple[str, str, Spec]]:
          {"techniques": ["orientation", "frontier"], "block_steps": 301,
           "extra": {"frontier_chain": 1000, "frontier_goal": "nearest", "frontier_min_m": 1.5,
                     "frontier_size_power": 0.0}}),
+        ("frontier chase, 1000 legs, any region, 8 m window",
+         "frontier, c=1.0, chain 1000, nearest >= 1.35 m, min cells 1, window 8 m, ni=301",
+         {"techniques": ["orientation", "frontier"], "block_steps": 301,
+          "extra": _CHASE_ANY}),
     ]  # fmt: skip
     out = []
     for k, (idea, settings, over) in enumerate(ideas):
@@ -736,6 +748,9 @@ SPEED_CONFIGS: list[tuple[str, str, dict[str, Any]]] = [
         "block_steps": 301,
         "extra": {"frontier_chain": 1000, **_CHASE, "frontier_min_m": 1.5,
                   "frontier_size_power": 0.0}}),
+    ("ours: frontier chase 1000 legs, any region, 8 m window", "standard Arnold", {
+        "transit": "logistic", "techniques": ["orientation", "frontier"], "c": 1.0,
+        "block_steps": 301, "extra": _CHASE_ANY}),
     ("opt-out: frontier chase 5 legs, whole map (window none)", "standard Arnold", {
         "transit": "logistic", "techniques": ["orientation", "frontier"], "c": 1.0,
         "block_steps": 301,
