@@ -3,7 +3,8 @@
 Every preset (50/100/200 m; 0, 1, 4, 5 obstacles; 1 m sensing, thesis coverage model) is
 covered by the baselines of :mod:`uavchaos.planning.baselines` (boustrophedon once: it
 is deterministic; random and Levy walks over named seeds), and on the 50 m presets also
-by standard Arnold, the thesis' hybrid Arnold-Logistic and our frontier-chase hybrid.
+by standard Arnold, the thesis' hybrid Arnold-Logistic and two frontier-chase hybrids of
+ours (30 legs; our best, 1000 legs to any region within 8 m).
 The table gives the time to 90 % (median and IQR, runs reaching it within the cap), the
 lower bound 0.9 x free area / (swath x v), and the unpredictability of every planner
 (30 s prediction error of the constant-velocity, best-fit-circle and pattern-aware
@@ -18,7 +19,7 @@ import time
 from pathlib import Path
 
 from uavchaos.bench._report import RESULTS_DIR, machine_line, md_table
-from uavchaos.bench.thesis import Spec, fmt_iqr, fmt_s, pe_txt, run_all, summarize
+from uavchaos.bench.thesis import _CHASE_ANY, Spec, fmt_iqr, fmt_s, pe_txt, run_all, summarize
 
 DESCRIPTION = "boustrophedon / random walk / Levy walk vs chaotic planners, with lower bounds"
 
@@ -66,6 +67,23 @@ def chaotic_specs(preset: str) -> list[tuple[str, Spec]]:
                         "frontier_goal": "nearest",
                         "frontier_min_m": 2.0,
                     },
+                },
+                60_000.0,
+            ),
+        ),
+        (
+            "Arnold-Logistic, ours (best chase: 1000 legs, any region, 8 m window)",
+            Spec(
+                f"{preset}-best",
+                preset,
+                1.0,
+                {
+                    **base,
+                    "transit": "logistic",
+                    "techniques": ["orientation", "frontier"],
+                    "c": 1.0,
+                    "block_steps": 301,
+                    "extra": dict(_CHASE_ANY),
                 },
                 60_000.0,
             ),
