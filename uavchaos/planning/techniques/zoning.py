@@ -426,6 +426,15 @@ def nearest_regions(
     return rows[order]
 
 
+def _window_span(grid: Any, x: float, y: float, window_m: float) -> tuple[int, int, int, int]:
+    """Cell index ranges ``[i0, i1) x [j0, j1)`` within ``window_m`` of (x, y)."""
+    gx0, gy0 = grid.origin_xy
+    ci, cj = int((x - gx0) / grid.cell_m), int((y - gy0) / grid.cell_m)
+    w = int(math.ceil(window_m / grid.cell_m))
+    nx, nyc = grid.shape
+    return max(ci - w, 0), min(ci + w + 1, nx), max(cj - w, 0), min(cj + w + 1, nyc)
+
+
 def rank_regions(
     planner: Any,
     min_cells: int = 4,
@@ -465,11 +474,7 @@ def rank_regions(
         nx, nyc = grid.shape
         spans = [(0, nx, 0, nyc)]
         if window_m is not None:
-            gx0, gy0 = grid.origin_xy
-            ci, cj = int((x - gx0) / grid.cell_m), int((y - gy0) / grid.cell_m)
-            w = int(math.ceil(window_m / grid.cell_m))
-            window = (max(ci - w, 0), min(ci + w + 1, nx), max(cj - w, 0), min(cj + w + 1, nyc))
-            spans.insert(0, window)
+            spans.insert(0, _window_span(grid, x, y, window_m))
         # numpy's float ** takes exact fast paths for these exponents (the kernel mimics
         # them); for any other exponent numpy may use SIMD pow, so it scores here
         fast = float(size_power) in (0.0, 0.5, 1.0, 2.0, -1.0)
@@ -486,14 +491,8 @@ def rank_regions(
         return []
     unc = grid.free & ~grid.covered
     if window_m is not None:  # only the cells within window_m of the robot (speed)
-        gx0, gy0 = grid.origin_xy
-        ci, cj = int((x - gx0) / grid.cell_m), int((y - gy0) / grid.cell_m)
-        w = int(math.ceil(window_m / grid.cell_m))
-        nx, nyc = grid.shape
-        sl = (
-            slice(max(ci - w, 0), min(ci + w + 1, nx)),
-            slice(max(cj - w, 0), min(cj + w + 1, nyc)),
-        )
+        i0, i1, j0, j1 = _window_span(grid, x, y, window_m)
+        sl = (slice(i0, i1), slice(j0, j1))
         sub = [a.reshape(grid.shape)[sl].ravel() for a in (ex, ny, inside)]
         local = rank_regions(
             _Local(planner, unc[sl]), min_cells, size_power, limit, goal, min_goal_m,
@@ -556,9 +555,10 @@ def auto_window_m(shape: tuple[int, int], cell_m: float) -> float | None:
     return AUTO_WINDOW_CELLS * cell_m
 
 
-def _window_option(value: Any) -> str | float | None:
+def _window_option(extra: Any) -> str | float | None:
     """``extra["frontier_window_m"]``: "auto" (default), None / "none" (whole map) or a
     positive number of metres."""
+    value = extra.get("frontier_window_m", "auto")
     if value is None or value == "none":
         return None
     if value == "auto":
@@ -567,9 +567,7 @@ def _window_option(value: Any) -> str | float | None:
         raise InvalidInputError(
             "planner.extra.frontier_window_m", 'must be "auto", "none" or a number of metres > 0'
         )
-    if not (math.isfinite(value) and value > 0):
-        raise InvalidInputError("planner.extra.frontier_window_m", "must be finite and > 0")
-    return float(value)
+    return opt_float(extra, "frontier_window_m", math.inf, 0.0, math.inf, lo_open=True)
 
 
 class MapZoning:
@@ -599,7 +597,7 @@ class MapZoning:
             "size_power": opt_float(ex, "frontier_size_power", 0.5, -10.0, 10.0),
             "min_cells": opt_int(ex, "frontier_min_cells", 4, 1, 10**9),
             "relabel": opt_int(ex, "frontier_relabel", 1, 1, 10**6),
-            "window_m": _window_option(ex.get("frontier_window_m", "auto")),
+            "window_m": _window_option(ex),
             "label_cache": {},
         }
         self._zones: Zones | None = None
