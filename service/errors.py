@@ -165,23 +165,12 @@ class BodySizeLimit:
 
         try:
             await self.app(scope, counted_receive, tracked_send)
-        except _BodyTooLarge:
+        except Exception:  # ours (maybe inside an exception group), or the app's on a cut body
+            if not too_large:
+                raise
             if not started:
                 await self._refuse(send)
-        except BaseException as exc:  # an exception group around the one of ours
-            if too_large and not started and _only_body_errors(exc):
-                await self._refuse(send)
-            else:
-                raise
 
 
 class _BodyTooLarge(Exception):
     """Raised into the app when a streamed body passes the limit."""
-
-
-def _only_body_errors(exc: BaseException) -> bool:
-    if isinstance(exc, _BodyTooLarge):
-        return True
-    if isinstance(exc, BaseExceptionGroup):
-        return all(_only_body_errors(e) for e in exc.exceptions)
-    return False

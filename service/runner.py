@@ -17,6 +17,7 @@ from __future__ import annotations
 import asyncio
 import bisect
 import copy
+import functools
 import hashlib
 import itertools
 import logging
@@ -47,10 +48,12 @@ log = logging.getLogger("uavchaos.service")
 PlannerFactory = Callable[..., Any]
 
 
-def _source_version() -> str:
+@functools.cache
+def checkpoint_version() -> str:
     """A digest of the planning code (uavchaos/ without the service): a stored planner
     checkpoint is used only by the code that wrote it (another version of the planner
-    could continue it differently, and the stream would no longer be the same bytes)."""
+    could continue it differently, and the stream would no longer be the same bytes).
+    Computed once, when a patrol first stores or loads a checkpoint."""
     import uavchaos
 
     root = Path(uavchaos.__file__).parent
@@ -59,9 +62,6 @@ def _source_version() -> str:
         h.update(str(f.relative_to(root)).encode())
         h.update(f.read_bytes())
     return h.hexdigest()[:16]
-
-
-CHECKPOINT_VERSION = _source_version()
 
 
 def default_planner_factory(inputs: MissionInputs) -> Any:
@@ -341,7 +341,7 @@ class MissionRunner:
             try:
                 blob = pickle.dumps(ckpt, protocol=pickle.HIGHEST_PROTOCOL)
                 self.store.put_checkpoint(
-                    self.id, seq, CHECKPOINT_VERSION, blob, self.settings.stored_checkpoints
+                    self.id, seq, checkpoint_version(), blob, self.settings.stored_checkpoints
                 )
             except Exception:  # a checkpoint is an optimisation: never fail the mission
                 log.exception("mission %s: could not store the checkpoint at %d", self.id, seq)
@@ -362,7 +362,7 @@ class MissionRunner:
         if not (self.endless and self.settings.stored_checkpoints):
             return
         loaded = []
-        for seq, blob in self.store.checkpoints(self.id, CHECKPOINT_VERSION):
+        for seq, blob in self.store.checkpoints(self.id, checkpoint_version()):
             try:
                 loaded.append((seq, pickle.loads(blob)))
             except Exception:  # written by another version: regenerate instead

@@ -9,7 +9,7 @@ import pytest
 from starlette.websockets import WebSocketDisconnect
 
 from service.build import build_inputs
-from service.runner import CHECKPOINT_VERSION
+from service.runner import checkpoint_version
 from service.schemas import MissionCreate
 from tests._service_fixtures import (
     ORIGIN,
@@ -319,7 +319,7 @@ def test_restarted_patrol_continues_from_its_stored_checkpoint(tmp_path):
     with client(tmp_path, **settings) as c:
         m = create(c, patrol_mission())
         whole = ndjson_text(c, m["id"], limit=5000)
-        stored = c.app.state.store.checkpoints(m["id"], CHECKPOINT_VERSION)
+        stored = c.app.state.store.checkpoints(m["id"], checkpoint_version())
         assert 1 <= len(stored) <= 4  # the latest ones only (stored_checkpoints)
     with client(tmp_path, **settings) as c:
         runner = c.app.state.registry.peek(m["id"])
@@ -342,10 +342,10 @@ def test_stored_checkpoints_of_another_version_are_ignored(tmp_path):
         m = create(c, patrol_mission())
         whole = ndjson_text(c, m["id"], limit=3000)
         store = c.app.state.store
-        stored = store.checkpoints(m["id"], CHECKPOINT_VERSION)
+        stored = store.checkpoints(m["id"], checkpoint_version())
         assert stored
         for k, (seq, _blob) in enumerate(stored):  # another version's, or unreadable
-            version = "other-version" if k % 2 else CHECKPOINT_VERSION
+            version = "other-version" if k % 2 else checkpoint_version()
             store.put_checkpoint(m["id"], seq, version, b"not a pickle", 4)
     with client(tmp_path, **settings) as c:
         assert ndjson_text(c, m["id"], from_seq=2500, limit=300) == whole[2500:2800]

@@ -373,6 +373,10 @@ async def create_flight(
     return flight.out()
 
 
+def _stored_one(request: Request, mission_id: str, flight_id: str) -> FlightOut | None:
+    return next((f for f in _stored(request, mission_id) if f.id == flight_id), None)
+
+
 def _stored(request: Request, mission_id: str) -> list[FlightOut]:
     """The mission's flights known only to the database (earlier processes, evicted)."""
     live = _flights(request)
@@ -405,10 +409,8 @@ async def list_flights(row: MissionRowDep, request: Request) -> FlightList:
 )
 async def get_flight(row: MissionRowDep, flight_id: FlightIdPath, request: Request) -> FlightOut:
     flight = _flights(request).get(flight_id)
-    if flight is None:
-        for stored in _stored(request, row.id):
-            if stored.id == flight_id:
-                return stored
+    if flight is None and (stored := _stored_one(request, row.id, flight_id)) is not None:
+        return stored
     if flight is None or flight.mission_id != row.id:
         raise _not_found(flight_id)
     return flight.out()
@@ -423,10 +425,8 @@ async def get_flight(row: MissionRowDep, flight_id: FlightIdPath, request: Reque
 )
 async def end_flight(row: MissionRowDep, flight_id: FlightIdPath, request: Request) -> FlightOut:
     flight = _flights(request).get(flight_id)
-    if flight is None:
-        for stored in _stored(request, row.id):
-            if stored.id == flight_id:
-                return stored  # already over (an earlier process, or finished)
+    if flight is None and (stored := _stored_one(request, row.id, flight_id)) is not None:
+        return stored  # already over (an earlier process, or finished)
     if flight is None or flight.mission_id != row.id:
         raise _not_found(flight_id)
     flight.cancel()
