@@ -19,7 +19,16 @@ import time
 from pathlib import Path
 
 from uavchaos.bench._report import RESULTS_DIR, machine_line, md_table
-from uavchaos.bench.thesis import _CHASE_ANY, Spec, fmt_iqr, fmt_s, pe_txt, run_all, summarize
+from uavchaos.bench.thesis import (
+    BEST_CHASE,
+    Spec,
+    chase,
+    fmt_iqr,
+    fmt_s,
+    pe_txt,
+    run_all,
+    summarize,
+)
 
 DESCRIPTION = "boustrophedon / random walk / Levy walk vs chaotic planners, with lower bounds"
 
@@ -62,11 +71,7 @@ def chaotic_specs(preset: str) -> list[tuple[str, Spec]]:
                     "techniques": ["orientation", "frontier"],
                     "c": 1.0,
                     "block_steps": 301,
-                    "extra": {
-                        "frontier_chain": 30,
-                        "frontier_goal": "nearest",
-                        "frontier_min_m": 2.0,
-                    },
+                    "extra": chase(30),
                 },
                 60_000.0,
             ),
@@ -83,7 +88,7 @@ def chaotic_specs(preset: str) -> list[tuple[str, Spec]]:
                     "techniques": ["orientation", "frontier"],
                     "c": 1.0,
                     "block_steps": 301,
-                    "extra": dict(_CHASE_ANY),
+                    "extra": dict(BEST_CHASE),
                 },
                 60_000.0,
             ),

@@ -52,6 +52,12 @@ CAP_S = {50: 60_000.0, 100: 250_000.0, 200: 600_000.0}
 LORENZ_CAP_S = 300_000.0
 
 
+def chase(chain: int, **more: Any) -> dict[str, Any]:
+    """``extra`` of a frontier chase of ``chain`` legs to the nearest uncovered cell at
+    least 2 m away (``more`` overrides or adds options)."""
+    return {"frontier_chain": chain, "frontier_goal": "nearest", "frontier_min_m": 2.0, **more}
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rows", choices=("standard", "all"), default="all")
     p.add_argument("--seeds", type=int, default=20, help="named seeds 1..N (>= 20 for reports)")
@@ -424,7 +430,7 @@ def lorenz_ours_spec(eps: float, cap: float) -> Spec:
         "c": 1.0,
         "eps": eps,
         "block_steps": 5001,
-        "extra": {"frontier_chain": 30, "frontier_goal": "nearest", "frontier_min_m": 2.0},
+        "extra": chase(30),
     }
     return Spec("t2-ours-lorenz-henon", "50m-0obs", 1.0, cfg, cap)
 
@@ -451,7 +457,7 @@ def arnold_ours_specs() -> list[Spec]:
             "techniques": ["orientation", "frontier"],
             "c": 1.0,
             "block_steps": 301,
-            "extra": {"frontier_chain": 5, "frontier_goal": "nearest", "frontier_min_m": 2.0},
+            "extra": chase(5),
         }
         out.append(Spec(f"ours-fr5-{obs}", f"50m-{obs}obs", 1.0, cfg2, CAP_S[50]))
     return out
@@ -459,10 +465,13 @@ def arnold_ours_specs() -> list[Spec]:
 
 #: Our fastest chase: 1000 legs to the nearest uncovered cell >= 1.35 m away in any
 #: region (no minimum size), searched within 8 m of the robot (cheap legs).
-_CHASE_ANY: dict[str, Any] = {
-    "frontier_chain": 1000, "frontier_goal": "nearest", "frontier_min_m": 1.35,
-    "frontier_size_power": 0.0, "frontier_min_cells": 1, "frontier_window_m": 8.0,
-}  # fmt: skip
+BEST_CHASE = chase(
+    1000,
+    frontier_min_m=1.35,
+    frontier_size_power=0.0,
+    frontier_min_cells=1,
+    frontier_window_m=8.0,
+)
 
 
 def idea_specs() -> list[tuple[str, str, Spec]]:
@@ -484,22 +493,20 @@ def idea_specs() -> list[tuple[str, str, Spec]]:
          {"techniques": ["orientation", "frontier"], "block_steps": 301}),
         ("frontier chase, 5 legs", "frontier, c=1.0, chain 5, nearest >= 2 m, ni=301",
          {"techniques": ["orientation", "frontier"], "block_steps": 301,
-          "extra": {"frontier_chain": 5, "frontier_goal": "nearest", "frontier_min_m": 2.0}}),
+          "extra": chase(5)}),
         ("frontier chase, 30 legs", "frontier, c=1.0, chain 30, nearest >= 2 m, ni=301",
          {"techniques": ["orientation", "frontier"], "block_steps": 301,
-          "extra": {"frontier_chain": 30, "frontier_goal": "nearest", "frontier_min_m": 2.0}}),
+          "extra": chase(30)}),
         ("frontier chase, 100 legs", "frontier, c=1.0, chain 100, nearest >= 1.5 m, ni=301",
          {"techniques": ["orientation", "frontier"], "block_steps": 301,
-          "extra": {"frontier_chain": 100, "frontier_goal": "nearest", "frontier_min_m": 1.5,
-                    "frontier_size_power": 0.0}}),
+          "extra": chase(100, frontier_min_m=1.5, frontier_size_power=0.0)}),
         ("frontier chase, 1000 legs", "frontier, c=1.0, chain 1000, nearest >= 1.5 m, ni=301",
          {"techniques": ["orientation", "frontier"], "block_steps": 301,
-          "extra": {"frontier_chain": 1000, "frontier_goal": "nearest", "frontier_min_m": 1.5,
-                    "frontier_size_power": 0.0}}),
+          "extra": chase(1000, frontier_min_m=1.5, frontier_size_power=0.0)}),
         ("frontier chase, 1000 legs, any region, 8 m window",
          "frontier, c=1.0, chain 1000, nearest >= 1.35 m, min cells 1, window 8 m, ni=301",
          {"techniques": ["orientation", "frontier"], "block_steps": 301,
-          "extra": _CHASE_ANY}),
+          "extra": BEST_CHASE}),
     ]  # fmt: skip
     out = []
     for k, (idea, settings, over) in enumerate(ideas):
@@ -708,7 +715,6 @@ def figures(rows, specs2, results, out_dir: Path) -> list[str]:
     return made
 
 
-_CHASE = {"frontier_goal": "nearest", "frontier_min_m": 2.0, "frontier_window_m": 25.0}
 _LORENZ = {"system": "lorenz", "index": 3, "eps": 1e-2}
 
 #: (planner, the standard planner it is compared with, configuration). Every hybrid of
@@ -731,38 +737,36 @@ SPEED_CONFIGS: list[tuple[str, str, dict[str, Any]]] = [
     ("ours: frontier chase 5 legs (auto window)", "standard Arnold", {
         "transit": "logistic", "techniques": ["orientation", "frontier"], "c": 1.0,
         "block_steps": 301,
-        "extra": {"frontier_chain": 5, "frontier_goal": "nearest", "frontier_min_m": 2.0}}),
+        "extra": chase(5)}),
     ("ours: frontier chase 5 legs, 25 m window", "standard Arnold", {
         "transit": "logistic", "techniques": ["orientation", "frontier"], "c": 1.0,
-        "block_steps": 301, "extra": {"frontier_chain": 5, **_CHASE}}),
+        "block_steps": 301, "extra": chase(5, frontier_window_m=25.0)}),
     ("ours: frontier chase 30 legs, 25 m window", "standard Arnold", {
         "transit": "logistic", "techniques": ["orientation", "frontier"], "c": 1.0,
-        "block_steps": 301, "extra": {"frontier_chain": 30, **_CHASE}}),
+        "block_steps": 301, "extra": chase(30, frontier_window_m=25.0)}),
     ("ours: frontier chase 1000 legs (auto window)", "standard Arnold", {
         "transit": "logistic", "techniques": ["orientation", "frontier"], "c": 1.0,
         "block_steps": 301,
-        "extra": {"frontier_chain": 1000, "frontier_goal": "nearest", "frontier_min_m": 1.5,
-                  "frontier_size_power": 0.0}}),
+        "extra": chase(1000, frontier_min_m=1.5, frontier_size_power=0.0)}),
     ("ours: frontier chase 1000 legs, 25 m window", "standard Arnold", {
         "transit": "logistic", "techniques": ["orientation", "frontier"], "c": 1.0,
         "block_steps": 301,
-        "extra": {"frontier_chain": 1000, **_CHASE, "frontier_min_m": 1.5,
-                  "frontier_size_power": 0.0}}),
+        "extra": chase(1000, frontier_window_m=25.0, frontier_min_m=1.5,
+                            frontier_size_power=0.0)}),
     ("ours: frontier chase 1000 legs, any region, 8 m window", "standard Arnold", {
         "transit": "logistic", "techniques": ["orientation", "frontier"], "c": 1.0,
-        "block_steps": 301, "extra": _CHASE_ANY}),
+        "block_steps": 301, "extra": BEST_CHASE}),
     ("opt-out: frontier chase 5 legs, whole map (window none)", "standard Arnold", {
         "transit": "logistic", "techniques": ["orientation", "frontier"], "c": 1.0,
         "block_steps": 301,
-        "extra": {"frontier_chain": 5, "frontier_goal": "nearest", "frontier_min_m": 2.0,
-                  "frontier_window_m": None}}),
+        "extra": chase(5, frontier_window_m=None)}),
     ("standard Lorenz", "standard Lorenz", {**_LORENZ}),
     ("thesis Lorenz-Henon: orientation+zoning, c=0.1", "standard Lorenz", {
         **_LORENZ, "transit": "henon", "techniques": ["orientation", "zoning"], "c": 0.1}),
     ("ours: Lorenz-Henon frontier chase 30 legs, ni=5001", "standard Lorenz", {
         **_LORENZ, "transit": "henon", "techniques": ["orientation", "frontier"], "c": 1.0,
         "block_steps": 5001,
-        "extra": {"frontier_chain": 30, "frontier_goal": "nearest", "frontier_min_m": 2.0}}),
+        "extra": chase(30)}),
 ]  # fmt: skip
 
 #: Simulated-time cap of one Lorenz speed-check run (the Lorenz planners need 1e5-6e5 s
@@ -773,9 +777,8 @@ LORENZ_SPEED_CAP_S = 60_000.0
 
 def speed_check(presets: Sequence[str] = ("50m-0obs", "200m-0obs"), seeds=(1, 2, 3)) -> str:
     """Wall time per simulated second of each planner to 90 % (Lorenz: at most
-    ``LORENZ_SPEED_CAP_S``), one
-    process, after a warm-up, same seeds; configurations interleaved so that load
-    changes hit all alike."""
+    ``LORENZ_SPEED_CAP_S``), one process, after a warm-up, same seeds; configurations
+    interleaved so that load changes hit all alike."""
     from uavchaos.planning.environment import get_preset
     from uavchaos.planning.planner import Planner, PlannerConfig
     from uavchaos.planning.types import StopCondition
