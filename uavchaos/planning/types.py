@@ -15,15 +15,31 @@ import numpy as np
 from uavchaos.errors import InvalidInputError
 
 CoverageModel = Literal["thesis", "footprint"]
+#: ``unicycle``: the thesis' robot (constant speed, instant turns); ``multicopter``: a
+#: point mass with speed, acceleration and jerk limits (see docs/flight.md).
+VehicleModelName = Literal["unicycle", "multicopter"]
+VEHICLE_MODELS: tuple[str, ...] = ("unicycle", "multicopter")
+
+#: PX4 defaults (src/modules/mc_pos_control/multicopter_*_params.c): MPC_ACC_HOR and
+#: MPC_JERK_AUTO, the AUTO trajectory generator's horizontal acceleration and jerk.
+PX4_MPC_ACC_HOR_MPS2 = 3.0
+PX4_MPC_JERK_AUTO_MPS3 = 4.0
 
 
 class Sample(NamedTuple):
-    """One time-stamped setpoint of a plan, in the local NED frame."""
+    """One time-stamped setpoint of a plan, in the local NED frame.
+
+    Multicopter plans also carry the horizontal velocity at the sample and the constant
+    acceleration of the interval that starts at it (``None`` for unicycle plans)."""
 
     t_s: float
     north_m: float
     east_m: float
     down_m: float
+    vn_mps: float | None = None
+    ve_mps: float | None = None
+    an_mps2: float | None = None
+    ae_mps2: float | None = None
 
 
 @dataclass(frozen=True)
@@ -41,14 +57,31 @@ class SampleBlock:
     down_m: np.ndarray
     coverage: np.ndarray
     phase: str = "flow"
+    #: multicopter plans: velocity at each sample and acceleration of the interval that
+    #: starts there (``v[i+1] = v[i] + a[i] * (t[i+1] - t[i])``); None for unicycle plans
+    vn_mps: np.ndarray | None = None
+    ve_mps: np.ndarray | None = None
+    an_mps2: np.ndarray | None = None
+    ae_mps2: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.t_s.shape[0])
 
+    @property
+    def has_dynamics(self) -> bool:
+        return self.vn_mps is not None
+
     def samples(self) -> list[Sample]:
+        cols = (self.t_s, self.north_m, self.east_m, self.down_m)
+        if self.vn_mps is None:
+            return [
+                Sample(float(t), float(n), float(e), float(d))
+                for t, n, e, d in zip(*cols, strict=True)
+            ]
+        assert self.ve_mps is not None and self.an_mps2 is not None and self.ae_mps2 is not None
         return [
-            Sample(float(t), float(n), float(e), float(d))
-            for t, n, e, d in zip(self.t_s, self.north_m, self.east_m, self.down_m, strict=True)
+            Sample(*(float(v) for v in row))
+            for row in zip(*cols, self.vn_mps, self.ve_mps, self.an_mps2, self.ae_mps2, strict=True)
         ]
 
 
@@ -64,15 +97,48 @@ def _positive(name: str, value: float) -> float:
 
 @dataclass(frozen=True)
 class Vehicle:
-    """The flying platform: cruise speed and constant altitude above the origin."""
+    """The flying platform: cruise speed, constant altitude above the origin, dynamics.
+
+    ``model="unicycle"`` is the thesis' robot (the default of the library and of the
+    thesis reproduction). ``model="multicopter"`` re-times every plan so that it can be
+    tracked: |v| <= ``speed_mps``, |a| <= ``max_accel_mps2`` between samples, and the
+    straight-line stopping distance (:func:`uavchaos.planning.dynamics.stopping_distance_m`,
+    which uses ``max_jerk_mps3``) stays inside the free region at every sample. Defaults
+    are PX4's MPC_ACC_HOR (3 m/s^2) and MPC_JERK_AUTO (4 m/s^3); ``max_speed_mps`` (e.g.
+    MPC_XY_VEL_MAX) bounds ``speed_mps`` when given.
+    """
 
     speed_mps: float = 1.0
     altitude_m: float = 10.0
+    model: VehicleModelName = "unicycle"
+    max_accel_mps2: float = PX4_MPC_ACC_HOR_MPS2
+    max_jerk_mps3: float | None = PX4_MPC_JERK_AUTO_MPS3
+    max_speed_mps: float | None = None
 
     def __post_init__(self) -> None:
         _positive("vehicle.speed_mps", self.speed_mps)
         if not math.isfinite(float(self.altitude_m)):
             raise InvalidInputError("vehicle.altitude_m", "must be finite")
+        if self.model not in VEHICLE_MODELS:
+            raise InvalidInputError(
+                "vehicle.model", f"must be 'unicycle' or 'multicopter', got {self.model!r}"
+            )
+        _positive("vehicle.max_accel_mps2", self.max_accel_mps2)
+        if self.max_jerk_mps3 is not None:
+            _positive("vehicle.max_jerk_mps3", self.max_jerk_mps3)
+        if self.max_speed_mps is not None:
+            _positive("vehicle.max_speed_mps", self.max_speed_mps)
+            if float(self.speed_mps) > float(self.max_speed_mps) + 1e-12:
+                raise InvalidInputError(
+                    "vehicle.speed_mps",
+                    f"{self.speed_mps} m/s is above the vehicle's maximum "
+                    f"max_speed_mps={self.max_speed_mps} m/s",
+                )
+
+    @property
+    def dynamic(self) -> bool:
+        """True for the multicopter model (plans carry velocity and acceleration)."""
+        return self.model == "multicopter"
 
     @property
     def down_m(self) -> float:
