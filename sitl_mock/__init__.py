@@ -7,22 +7,43 @@ In-process::
         ...  # ap.port is the vehicle's UDP port; ap.received / ap.setpoints record traffic
 
 Command line: ``python -m sitl_mock --flavour px4 --sysid 1 --origin LAT,LON,ALT --port P``.
+
+The vehicle flies a PX4 / ArduPilot position-velocity cascade whose gains are the
+parameters (``MockConfig.params`` / ``--param NAME=VALUE`` / PARAM_SET);
+``MockConfig(dynamics="kinematic")`` / ``--dynamics kinematic`` selects the older
+kinematic follower. See docs/mock.md.
 """
 
 from sitl_mock.autopilot import (
+    ARDUPILOT_PARAMS,
+    PX4_PARAMS,
     Event,
     FaultConfig,
     MockAutopilot,
     MockConfig,
     Received,
     Setpoint,
+    cascade_gains,
+    default_params,
 )
-from sitl_mock.model import VehicleLimits, VehicleModel
+from sitl_mock.model import (
+    CascadeGains,
+    CascadeModel,
+    KinematicModel,
+    VehicleLimits,
+    VehicleModel,
+    make_model,
+)
 from sitl_mock.runner import MockRunner
 
 __all__ = [
+    "ARDUPILOT_PARAMS",
+    "PX4_PARAMS",
+    "CascadeGains",
+    "CascadeModel",
     "Event",
     "FaultConfig",
+    "KinematicModel",
     "MockAutopilot",
     "MockConfig",
     "MockRunner",
@@ -30,4 +51,7 @@ __all__ = [
     "Setpoint",
     "VehicleLimits",
     "VehicleModel",
+    "cascade_gains",
+    "default_params",
+    "make_model",
 ]

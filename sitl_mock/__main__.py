@@ -9,13 +9,14 @@ Example (PX4 SITL style: the vehicle sends to a ground station listening on 1454
 from __future__ import annotations
 
 import argparse
+import math
 import signal
 import sys
 import threading
 from collections.abc import Sequence
 
 from sitl_mock.autopilot import FaultConfig, MockAutopilot, MockConfig
-from sitl_mock.model import VehicleLimits
+from sitl_mock.model import DYNAMICS, VehicleLimits
 from sitl_mock.runner import MockRunner
 from uavchaos.errors import InvalidInputError
 from uavchaos.mavlink.geo import parse_origin
@@ -42,6 +43,18 @@ def _outage(text: str) -> tuple[float, float]:
     if start < 0 or dur <= 0:
         raise argparse.ArgumentTypeError(f"outage times must be positive: {text!r}")
     return start, dur
+
+
+def _param(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    name = name.strip().upper()
+    try:
+        number = float(value)
+    except ValueError:
+        number = math.nan
+    if not sep or not name or len(name) > 16 or not math.isfinite(number):
+        raise argparse.ArgumentTypeError(f"expected NAME=NUMBER (name <= 16 chars), got {text!r}")
+    return name, number
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -73,8 +86,34 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="on exit, write each vehicle's setpoint receive times (JSON) here",
     )
-    p.add_argument("--max-speed", type=float, default=12.0, help="m/s horizontal")
-    p.add_argument("--max-accel", type=float, default=6.0, help="m/s^2")
+    p.add_argument(
+        "--max-speed",
+        type=float,
+        default=12.0,
+        help="m/s horizontal: sets MPC_XY_VEL_MAX (PX4) / caps WPNAV_SPEED (ArduPilot)",
+    )
+    p.add_argument(
+        "--max-accel",
+        type=float,
+        default=5.0,
+        help="m/s^2: the airframe's horizontal acceleration limit (what the vehicle can "
+        "physically do); the reported MPC_ACC_HOR / WPNAV_ACCEL are set with --param",
+    )
+    p.add_argument(
+        "--dynamics",
+        choices=list(DYNAMICS),
+        default="cascade",
+        help="cascade: PX4/ArduPilot position-velocity cascade (default); "
+        "kinematic: the older kinematic follower",
+    )
+    p.add_argument(
+        "--param",
+        type=_param,
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="override a parameter (repeatable), e.g. --param MPC_ACC_HOR=1.5",
+    )
     p.add_argument("--loss", type=float, default=0.0, help="packet loss %% each direction")
     p.add_argument("--latency", type=float, default=0.0, help="one-way latency, seconds")
     p.add_argument(
@@ -112,8 +151,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             or args.telemetry_hz <= 0
             or args.physics_hz <= 0
             or args.status_hz <= 0
+            or not args.max_speed > 0
+            or not args.max_accel > 0
         ):
-            raise InvalidInputError("faults", "loss in 0..100 %, latency >= 0, telemetry-hz > 0")
+            raise InvalidInputError(
+                "faults", "loss in 0..100 %, latency >= 0, rates, max-speed, max-accel > 0"
+            )
     except (InvalidInputError, ValueError) as exc:
         sys.stderr.write(f"sitl_mock: error: {exc}\n")
         return 2
@@ -142,6 +185,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 physics_hz=args.physics_hz,
                 status_hz=args.status_hz,
                 signing_key=key,
+                params=dict(args.param),
+                dynamics=args.dynamics,
             )
             aps.append(MockAutopilot(cfg))
     except OSError as exc:

@@ -29,7 +29,14 @@ from typing import Any, NamedTuple
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from sitl_mock.model import VehicleLimits, VehicleModel
+from sitl_mock.model import (
+    DYNAMICS,
+    CascadeGains,
+    CascadeModel,
+    VehicleLimits,
+    VehicleModel,
+    make_model,
+)
 from uavchaos.mavlink.geo import GeoOrigin, geodetic_to_ned, ned_to_geodetic
 from uavchaos.mavlink.modes import (
     MAV_AUTOPILOT_ARDUPILOTMEGA,
@@ -60,6 +67,16 @@ ALL_SENSORS = (
     | M.MAV_SYS_STATUS_PREARM_CHECK
 )
 
+# Reported (and, where noted, used) parameters with their defaults. Sources: PX4
+# src/modules/mc_pos_control/multicopter_position_control_params.c (MPC_XY_P, MPC_Z_P,
+# MPC_XY_VEL_MAX, MPC_TILTMAX_AIR, MPC_LAND_SPEED, MPC_Z_VEL_MAX_UP),
+# .../multicopter_position_control_gain_params.c / _limits_params.c (MPC_XY_VEL_P_ACC,
+# MPC_Z_VEL_P_ACC), .../multicopter_autonomous_params.c (MPC_ACC_HOR, MPC_ACC_HOR_MAX,
+# MPC_JERK_AUTO, MPC_JERK_MAX, MPC_XY_CRUISE), src/modules/navigator/geofence_params.c
+# (GF_*), commander_params.c (COM_*). ArduPilot: libraries/AC_AttitudeControl/
+# AC_PosControl.cpp (PSC_*), libraries/AC_WPNav/AC_WPNav.cpp (WPNAV_*), libraries/AC_Fence
+# (FENCE_*), ArduCopter/Parameters.cpp (ANGLE_MAX, LAND_SPEED, RTL_ALT, DISARM_DELAY).
+# docs/mock.md lists them all.
 PX4_PARAMS = {
     "COM_OF_LOSS_T": 1.0,
     "COM_OBL_RC_ACT": 5.0,  # 5 = Hold
@@ -67,25 +84,104 @@ PX4_PARAMS = {
     "COM_DISARM_LAND": 2.0,
     "MIS_TAKEOFF_ALT": 2.5,
     "MPC_XY_CRUISE": 5.0,
-    "MPC_XY_VEL_MAX": 12.0,
-    "MPC_ACC_HOR": 6.0,
+    "MPC_XY_VEL_MAX": 12.0,  # used: cascade speed limit
+    "MPC_XY_P": 0.95,  # used: position -> velocity (1/s)
+    "MPC_XY_VEL_P_ACC": 1.8,  # used: velocity -> acceleration (1/s)
+    "MPC_Z_P": 1.0,  # used
+    "MPC_Z_VEL_P_ACC": 4.0,  # used
+    "MPC_TILTMAX_AIR": 45.0,  # used: deg, horizontal acceleration <= g tan(tilt)
+    "MPC_ACC_HOR": 3.0,  # used in AUTO modes only (braking of the square-root shaping)
+    "MPC_ACC_HOR_MAX": 5.0,  # reported only
+    "MPC_JERK_AUTO": 4.0,  # reported only (no jerk limit in the mock)
+    "MPC_JERK_MAX": 8.0,  # reported only
     "MPC_Z_VEL_MAX_UP": 4.0,
     "MPC_LAND_SPEED": 1.5,
     "NAV_ACC_RAD": 2.0,
     "RTL_RETURN_ALT": 30.0,
+    "GF_ACTION": 2.0,  # 2 = Hold (reported only: the mock has no geofence)
+    "GF_PREDICT": 0.0,
     "MAV_SYS_ID": 1.0,
 }
 ARDUPILOT_PARAMS = {
-    "WPNAV_SPEED": 500.0,  # cm/s
-    "WPNAV_ACCEL": 250.0,  # cm/s/s
+    "PSC_POSXY_P": 1.0,  # used: position -> velocity (1/s)
+    "PSC_VELXY_P": 2.0,  # used: velocity -> acceleration (1/s)
+    "PSC_POSZ_P": 1.0,  # used
+    "PSC_VELZ_P": 5.0,  # used
+    "PSC_JERK_XY": 5.0,  # m/s^3, reported only (no jerk limit in the mock)
+    "ANGLE_MAX": 3000.0,  # used: centidegrees, horizontal acceleration <= g tan(angle)
+    "WPNAV_SPEED": 1000.0,  # used: cm/s, cascade speed limit and mission speed
+    "WPNAV_ACCEL": 250.0,  # used: cm/s/s, braking of the square-root position controller
     "WPNAV_RADIUS": 200.0,  # cm
     "WPNAV_SPEED_UP": 250.0,
     "LAND_SPEED": 150.0,  # cm/s
     "RTL_ALT": 1500.0,  # cm
     "DISARM_DELAY": 10.0,
     "FS_GCS_ENABLE": 0.0,
+    "FENCE_MARGIN": 2.0,  # m (reported only: the mock has no geofence)
+    "FENCE_ACTION": 1.0,
     "SYSID_THISMAV": 1.0,
 }
+
+
+def default_params(
+    flavour: Flavour | str,
+    limits: VehicleLimits | None = None,
+    sysid: int = 1,
+    overrides: dict[str, float] | None = None,
+) -> dict[str, float]:
+    """The parameter table a vehicle starts with.
+
+    ``limits.max_speed_mps`` sets the speed limit parameter (MPC_XY_VEL_MAX; WPNAV_SPEED
+    capped at it) as before; ``limits.max_accel_mps2`` is the *airframe* limit and does not
+    change MPC_ACC_HOR / WPNAV_ACCEL, which keep their defaults unless ``overrides`` set
+    them. ``overrides`` win over everything (names not in the table are added).
+    """
+    lim = limits or VehicleLimits()
+    if Flavour(flavour) == Flavour.PX4:
+        params = dict(PX4_PARAMS)
+        params["MPC_XY_VEL_MAX"] = lim.max_speed_mps
+        params["MPC_XY_CRUISE"] = min(params["MPC_XY_CRUISE"], lim.max_speed_mps)
+        params["MAV_SYS_ID"] = float(sysid)
+    else:
+        params = dict(ARDUPILOT_PARAMS)
+        params["WPNAV_SPEED"] = min(params["WPNAV_SPEED"], lim.max_speed_mps * 100)
+        params["SYSID_THISMAV"] = float(sysid)
+    params.update({k: float(v) for k, v in (overrides or {}).items()})
+    return params
+
+
+def cascade_gains(
+    flavour: Flavour | str, params: dict[str, float], auto_mode: bool = False
+) -> CascadeGains:
+    """The cascade's gains and limits read from a parameter table.
+
+    PX4: MPC_XY_P, MPC_XY_VEL_P_ACC, MPC_XY_VEL_MAX, MPC_TILTMAX_AIR, MPC_Z_P,
+    MPC_Z_VEL_P_ACC; a linear position loop in OFFBOARD, and in AUTO modes (``auto_mode``)
+    a square-root one braking at MPC_ACC_HOR (standing in for the trajectory generator).
+    ArduPilot: PSC_POSXY_P, PSC_VELXY_P, WPNAV_SPEED (cm/s), ANGLE_MAX (cdeg), PSC_POSZ_P,
+    PSC_VELZ_P, and always the square-root controller braking at WPNAV_ACCEL (cm/s/s).
+    """
+    p = params
+    if Flavour(flavour) == Flavour.PX4:
+        return CascadeGains(
+            pos_xy_p_per_s=p["MPC_XY_P"],
+            vel_xy_p_per_s=p["MPC_XY_VEL_P_ACC"],
+            xy_speed_max_mps=p["MPC_XY_VEL_MAX"],
+            tilt_max_deg=p["MPC_TILTMAX_AIR"],
+            pos_shaping_accel_mps2=p["MPC_ACC_HOR"] if auto_mode else None,
+            pos_z_p_per_s=p["MPC_Z_P"],
+            vel_z_p_per_s=p["MPC_Z_VEL_P_ACC"],
+        )
+    return CascadeGains(
+        pos_xy_p_per_s=p["PSC_POSXY_P"],
+        vel_xy_p_per_s=p["PSC_VELXY_P"],
+        xy_speed_max_mps=p["WPNAV_SPEED"] / 100.0,
+        tilt_max_deg=p["ANGLE_MAX"] / 100.0,
+        pos_shaping_accel_mps2=p["WPNAV_ACCEL"] / 100.0,
+        pos_z_p_per_s=p["PSC_POSZ_P"],
+        vel_z_p_per_s=p["PSC_VELZ_P"],
+    )
+
 
 EXTERNAL = "external"
 HOLD = "hold"
@@ -123,6 +219,9 @@ class MockConfig:
     signing_key: bytes | None = None  # 32 bytes: sign outgoing, refuse unsigned incoming
     record_max: int = 200_000
     params: dict[str, float] = field(default_factory=dict)  # overrides
+    # "cascade" (PX4 / ArduPilot position-velocity cascade, gains from ``params``) or
+    # "kinematic" (the older follower; see sitl_mock/model.py)
+    dynamics: str = "cascade"
 
 
 class Received(NamedTuple):
@@ -143,6 +242,8 @@ class Setpoint(NamedTuple):
     down_m: float
     msg_type: str
     t_app_s: float  # when this process read the datagram
+    velocity_mps: tuple[float, float, float] | None = None  # NED, None: ignored by type_mask
+    accel_mps2: tuple[float, float, float] | None = None  # NED, None: ignored by type_mask
 
 
 @dataclass
@@ -198,19 +299,9 @@ class MockAutopilot:
             self.mav.signing.allow_unsigned_callback = lambda _mav, _msgid: False
             self.mav.signing.link_id = 0
             self.mav.signing.timestamp = int((time.time() - 1420070400) * 100_000)
-        params = dict(PX4_PARAMS if self.flavour == Flavour.PX4 else ARDUPILOT_PARAMS)
-        lim = cfg.limits
-        if self.flavour == Flavour.PX4:
-            params["MPC_XY_VEL_MAX"] = lim.max_speed_mps
-            params["MPC_ACC_HOR"] = lim.max_accel_mps2
-            params["MPC_XY_CRUISE"] = min(params["MPC_XY_CRUISE"], lim.max_speed_mps)
-            params["MAV_SYS_ID"] = float(cfg.sysid)
-        else:
-            params["WPNAV_ACCEL"] = lim.max_accel_mps2 * 100
-            params["WPNAV_SPEED"] = min(params["WPNAV_SPEED"], lim.max_speed_mps * 100)
-            params["SYSID_THISMAV"] = float(cfg.sysid)
-        params.update(cfg.params)
-        self.params = params
+        if cfg.dynamics not in DYNAMICS:
+            raise ValueError(f"dynamics must be one of {DYNAMICS}, got {cfg.dynamics!r}")
+        self.params = default_params(self.flavour, cfg.limits, cfg.sysid, cfg.params)
         self.lock = threading.RLock()
         # records (read by tests from other threads; append-only)
         self.received: deque[Received] = deque(maxlen=cfg.record_max)
@@ -239,7 +330,9 @@ class MockAutopilot:
     # ------------------------------------------------------------------ state
     def _reset_vehicle(self, now: float, keep_position: bool = False) -> None:
         old = getattr(self, "model", None)
-        self.model = VehicleModel(self.cfg.limits)
+        self.model: VehicleModel | CascadeModel = make_model(
+            self.cfg.dynamics, self.cfg.limits, self._gains(auto_mode=True)
+        )
         if keep_position and old is not None:
             self.model.north_m, self.model.east_m = old.north_m, old.east_m
         self.t_boot = now
@@ -248,6 +341,7 @@ class MockAutopilot:
         self.hold_target: tuple[float, float, float] | None = None
         self.ext_target: tuple[float, float, float] | None = None
         self.ext_velocity: tuple[float, float, float] | None = None
+        self.ext_accel: tuple[float, float, float] | None = None
         self.last_setpoint_t = -math.inf
         self.mission_current = 0
         self.mission_speed_mps: float | None = None
@@ -276,6 +370,9 @@ class MockAutopilot:
     def _param(self, name: str) -> float:
         return self.params[name]
 
+    def _gains(self, auto_mode: bool) -> CascadeGains:
+        return cascade_gains(self.flavour, self.params, auto_mode)
+
     @property
     def offboard_loss_s(self) -> float:
         return self.params.get("COM_OF_LOSS_T", 1.0)
@@ -302,6 +399,7 @@ class MockAutopilot:
         if self.flavour == Flavour.ARDUPILOT and name == "GUIDED":
             self.ext_target = self.model.position() if not self.model.on_ground else None
             self.ext_velocity = None
+            self.ext_accel = None
         self.events.append(Event(now, "mode", f"{name} by {by}"))
         if self.flavour == Flavour.PX4:
             self._statustext(6, f"Mode: {name}")
@@ -502,6 +600,7 @@ class MockAutopilot:
         beh = self.behaviour()
         target: tuple[float, float, float] | None = None
         vel_ff = None
+        acc_ff = None
         speed_limit = None
         descent_limit = None
         if beh == EXTERNAL:
@@ -514,8 +613,10 @@ class MockAutopilot:
             else:
                 target = self.ext_target
                 vel_ff = self.ext_velocity
+                acc_ff = self.ext_accel
                 if target is None and vel_ff is None:
                     target = self.hold_target
+                    acc_ff = None
         elif beh == HOLD:
             target = self.hold_target
         elif beh == TAKEOFF:
@@ -534,11 +635,15 @@ class MockAutopilot:
         if target is None and vel_ff is None:
             m.stop()
         else:
+            if isinstance(m, CascadeModel):
+                # gains read from the parameter table every tick: PARAM_SET takes effect;
+                # the linear position loop in OFFBOARD (PX4), the shaped one otherwise
+                m.gains = self._gains(auto_mode=self.behaviour() != EXTERNAL)
             # sub-steps of at most 20 ms keep the integration accurate when the thread
             # was late (a loaded machine), so a late tick does not bend the track
             n_sub = max(1, math.ceil(dt / 0.02))
             for _ in range(n_sub):
-                m.step(dt / n_sub, target, vel_ff, speed_limit, descent_limit)
+                m.step(dt / n_sub, target, vel_ff, speed_limit, descent_limit, acc_ff)
         # landed / auto-disarm
         if m.on_ground and abs(m.vd_mps) < 0.3:
             if beh in (LAND, RTL) and not self.after_landing:
@@ -892,6 +997,7 @@ class MockAutopilot:
                 if self.mode == "GUIDED":
                     self.ext_target = (m.north_m, m.east_m, -alt)
                     self.ext_velocity = None
+                    self.ext_accel = None
                 else:
                     self.hold_target = (m.north_m, m.east_m, -alt)
                 self.landed_since = now
@@ -1039,11 +1145,12 @@ class MockAutopilot:
         pos: tuple[float, float, float] | None,
         vel: tuple[float, float, float] | None,
         msg_type: str,
+        acc: tuple[float, float, float] | None = None,
     ) -> None:
         self.last_setpoint_t = now
         if pos is not None:
             self.setpoints.append(
-                Setpoint(now, pos[0], pos[1], pos[2], msg_type, max(self._t_app, now))
+                Setpoint(now, pos[0], pos[1], pos[2], msg_type, max(self._t_app, now), vel, acc)
             )
         beh = self.behaviour()
         if beh != EXTERNAL:
@@ -1052,15 +1159,36 @@ class MockAutopilot:
             return  # ArduCopter needs NAV_TAKEOFF first
         self.ext_target = pos
         self.ext_velocity = vel
+        self.ext_accel = acc
 
     @staticmethod
-    def _mask_parts(mask: int, vx: float, vy: float, vz: float) -> tuple[bool, Any]:
+    def _mask_parts(
+        mask: int,
+        vx: float,
+        vy: float,
+        vz: float,
+        afx: float = 0.0,
+        afy: float = 0.0,
+        afz: float = 0.0,
+    ) -> tuple[bool, Any, Any]:
+        """POSITION_TARGET_TYPEMASK (common.xml; a set bit means "ignore"): bits 0-2
+        position, 3-5 velocity, 6-8 acceleration, 9 the acceleration fields are a force
+        (not supported: ignored), 10 yaw, 11 yaw rate (the mock yaws along its velocity).
+        A vector is used when none of its three bits is set and all its values are finite.
+        Returns (position used, velocity or None, acceleration or None)."""
         pos_ok = not mask & 0b111
         vel = None if mask & 0b111000 else (vx, vy, vz)
-        return pos_ok, vel
+        if vel is not None and not all(math.isfinite(v) for v in vel):
+            vel = None
+        acc = None if mask & 0b1_1100_0000 or mask & (1 << 9) else (afx, afy, afz)
+        if acc is not None and not all(math.isfinite(a) for a in acc):
+            acc = None
+        return pos_ok, vel, acc
 
     def _handle_setpoint_local(self, msg: Any, now: float) -> None:
-        pos_ok, vel = self._mask_parts(msg.type_mask, msg.vx, msg.vy, msg.vz)
+        pos_ok, vel, acc = self._mask_parts(
+            msg.type_mask, msg.vx, msg.vy, msg.vz, msg.afx, msg.afy, msg.afz
+        )
         pos = None
         if pos_ok:
             if msg.coordinate_frame == M.MAV_FRAME_LOCAL_NED:
@@ -1072,10 +1200,12 @@ class MockAutopilot:
                 return
         if pos is None and vel is None:
             return
-        self._accept_setpoint(now, pos, vel, "LOCAL_NED")
+        self._accept_setpoint(now, pos, vel, "LOCAL_NED", acc)
 
     def _handle_setpoint_global(self, msg: Any, now: float) -> None:
-        pos_ok, vel = self._mask_parts(msg.type_mask, msg.vx, msg.vy, msg.vz)
+        pos_ok, vel, acc = self._mask_parts(
+            msg.type_mask, msg.vx, msg.vy, msg.vz, msg.afx, msg.afy, msg.afz
+        )
         pos = None
         if pos_ok:
             lat, lon = msg.lat_int / 1e7, msg.lon_int / 1e7
@@ -1091,7 +1221,7 @@ class MockAutopilot:
             pos = geodetic_to_ned(self.origin, lat, lon, alt)
         if pos is None and vel is None:
             return
-        self._accept_setpoint(now, pos, vel, "GLOBAL_INT")
+        self._accept_setpoint(now, pos, vel, "GLOBAL_INT", acc)
 
     # parameters ---------------------------------------------------------
     def _send_param(self, index: int) -> None:
