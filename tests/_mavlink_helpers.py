@@ -90,6 +90,9 @@ def start_mock(flavour: str = "px4", port: int | None = None, **kwargs):
     else:
         params = {"LAND_SPEED": 400.0, **params}
     kwargs.setdefault("limits", FAST)
+    # The position-only plans of the older tests fly at 10 m/s on the kinematic follower;
+    # plans with velocity/acceleration feed-forward ask for dynamics="cascade" (PX4-like).
+    kwargs.setdefault("dynamics", "kinematic")
     kwargs.setdefault("status_hz", 4.0)  # faster status streams: shorter tests
     ap = MockAutopilot(
         MockConfig(flavour=flavour, remote=("127.0.0.1", port), params=params, **kwargs)

@@ -20,11 +20,15 @@ from uavchaos.mavlink.errors import (
     MavlinkError,
     MissionUploadError,
     ModeChangedError,
+    ParamTimeoutError,
     VehicleStateError,
 )
+from uavchaos.mavlink.fence import Fence, StopPrediction
 from uavchaos.mavlink.geo import GeoOrigin, parse_origin
+from uavchaos.mavlink.limits import AutopilotLimits, FlownLimits, flown_limits
 from uavchaos.mavlink.modes import Flavour
 from uavchaos.mavlink.streamer import (
+    FenceEvent,
     FlightConfig,
     FlightEvent,
     FlightReport,
@@ -36,16 +40,20 @@ from uavchaos.mavlink.transport import Endpoint, parse_connection
 from uavchaos.mavlink.vehicle import Drone, Telemetry
 
 __all__ = [
+    "AutopilotLimits",
     "CommandDeniedError",
     "CommandError",
     "CommandTimeoutError",
     "ConnectionFailedError",
     "Drone",
     "Endpoint",
+    "Fence",
+    "FenceEvent",
     "Flavour",
     "FlightConfig",
     "FlightEvent",
     "FlightReport",
+    "FlownLimits",
     "GeoOrigin",
     "GeofenceViolation",
     "HeartbeatTimeoutError",
@@ -54,9 +62,12 @@ __all__ = [
     "MissionUploadError",
     "ModeChangedError",
     "OffboardFlight",
+    "ParamTimeoutError",
     "PlanCursor",
+    "StopPrediction",
     "Telemetry",
     "VehicleStateError",
+    "flown_limits",
     "fly_offboard",
     "parse_connection",
     "parse_origin",

@@ -84,3 +84,15 @@ class MissionUploadError(MavlinkError):
 
 class VehicleStateError(MavlinkError):
     """The vehicle is not in a state the operation needs (e.g. not flying)."""
+
+
+class ParamTimeoutError(MavlinkError):
+    """No PARAM_VALUE answered a PARAM_REQUEST_READ in time (missing or lost)."""
+
+    def __init__(self, name: str, timeout_s: float, attempts: int) -> None:
+        self.name = name
+        self.timeout_s = timeout_s
+        self.attempts = attempts
+        super().__init__(
+            f"parameter {name}: no PARAM_VALUE within {timeout_s:g} s ({attempts} request(s))"
+        )

@@ -10,9 +10,17 @@ samples (anything with ``t_s``, ``north_m``, ``east_m``, ``down_m``: the planner
    refused switch with back-off while streaming;
 2. streams ``SET_POSITION_TARGET_LOCAL_NED`` (``frame="local"``) or
    ``SET_POSITION_TARGET_GLOBAL_INT`` (``frame="global"``, needs ``origin``) at ``rate_hz``,
-   the target interpolated on the plan's own time base at each send time;
+   the target interpolated on the plan's own time base at each send time; plans whose
+   samples carry velocity and acceleration (the multicopter model) are interpolated
+   along their own trajectory and sent with velocity and acceleration feed-forward;
 3. checks every setpoint against the geofence before sending it; a setpoint outside is
    not sent (the last in-fence setpoint is repeated, or the flight aborts);
+   with a :class:`~uavchaos.mavlink.fence.Fence` (``fence``) it also watches every reported
+   position: the excursion outside the fence is recorded, and when the vehicle's
+   predicted stopping point (or the way there) would leave the fence region shrunk by
+   the fence margin - or the vehicle is outside - it brakes (velocity-only zero setpoint),
+   takes ``fence_action`` (hold, rtl, land) and ends the flight
+   (``outcome="fence_breach_predicted"`` / ``"fence_breach"``);
 4. stops streaming at once when someone else changes the flight mode (the heartbeat is
    requested at ``heartbeat_request_hz``, so this is seen within ~1/4 s) and reports it;
 5. on link loss (no heartbeat for ``link_timeout_s``) pauses, waits for the link, and
@@ -31,7 +39,7 @@ import time
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
-from typing import Any, Literal, Protocol
+from typing import Any, Literal, NamedTuple, Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -44,6 +52,7 @@ from uavchaos.mavlink.errors import (
     ModeChangedError,
     VehicleStateError,
 )
+from uavchaos.mavlink.fence import FENCE_ACTIONS, Fence
 from uavchaos.mavlink.geo import GeoOrigin, geodetic_to_ned, ned_to_geodetic
 from uavchaos.mavlink.modes import EXTERNAL_MODE, HOLD_MODE, Flavour
 from uavchaos.mavlink.vehicle import Drone
@@ -57,9 +66,17 @@ PHASE_APPROACH = "approach"
 PHASE_MISSION = "mission"
 PHASE_PAUSED = "paused"
 PHASE_END = "end"
+PHASE_BRAKE = "fence_brake"  # the fence tripped: velocity-only zero setpoints
 PHASE_STOPPED = "stopped"
 PHASE_DONE = "done"
-STREAMING_PHASES = (PHASE_PRESTREAM, PHASE_APPROACH, PHASE_MISSION, PHASE_END)
+STREAMING_PHASES = (PHASE_PRESTREAM, PHASE_APPROACH, PHASE_MISSION, PHASE_END, PHASE_BRAKE)
+#: phases in which reported positions are checked against the fence (the plan is flown;
+#: takeoff and the approach to the plan's start may legitimately begin outside the area)
+FENCE_PHASES = (PHASE_MISSION, PHASE_END, PHASE_BRAKE)
+OUTCOME_FENCE_PREDICTED = "fence_breach_predicted"
+OUTCOME_FENCE_BREACH = "fence_breach"
+
+Vec3 = tuple[float, float, float]
 
 
 class SampleLike(Protocol):
@@ -98,6 +115,18 @@ class FlightConfig:
     wait_landed: bool = True
     landed_timeout_s: float = 120.0
     record_max: int = 500_000
+    # the fence on the vehicle's reported state (None: only the per-setpoint check)
+    fence: Fence | None = None
+    fence_action: Literal["hold", "rtl", "land"] = "hold"
+    # "auto": predict stops when the plan carries dynamics (a unicycle plan turns
+    # instantly at the walls, which no vehicle can: its predicted stop is always outside)
+    predictive_fence: Literal["auto", "on", "off"] = "auto"
+    # the limits flown (the stricter of the request's and the autopilot's): the fence's
+    # braking model, and the clock ramp's bound at a resume
+    max_accel_mps2: float = 3.0
+    max_jerk_mps3: float | None = 4.0
+    brake_stopped_mps: float = 0.3  # braking is over below this horizontal speed
+    fence_events_max: int = 1000
 
     def __post_init__(self) -> None:
         if not 2.0 <= float(self.rate_hz) <= 50.0:
@@ -132,6 +161,22 @@ class FlightConfig:
             raise InvalidInputError("prestream_s", "prestream, back-off and retries must be >= 0")
         if self.geofence is not None and not callable(self.geofence):
             raise InvalidInputError("geofence", "must be a callable contains(north_m, east_m)")
+        if self.fence is not None and not isinstance(self.fence, Fence):
+            raise InvalidInputError("fence", "must be a uavchaos.mavlink.fence.Fence")
+        if self.fence_action not in FENCE_ACTIONS:
+            raise InvalidInputError(
+                "fence_action", f"must be one of {', '.join(FENCE_ACTIONS)}: {self.fence_action!r}"
+            )
+        if self.predictive_fence not in ("auto", "on", "off"):
+            raise InvalidInputError("predictive_fence", "must be 'auto', 'on' or 'off'")
+        for name in ("max_accel_mps2", "brake_stopped_mps"):
+            v = float(getattr(self, name))
+            if not math.isfinite(v) or v <= 0:
+                raise InvalidInputError(name, f"must be a finite number > 0, got {v!r}")
+        if self.max_jerk_mps3 is not None:
+            j = float(self.max_jerk_mps3)
+            if not math.isfinite(j) or j <= 0:
+                raise InvalidInputError("max_jerk_mps3", f"must be a finite number > 0, got {j!r}")
 
 
 @dataclass
@@ -139,6 +184,26 @@ class FlightEvent:
     t_s: float  # time.monotonic()
     kind: str
     detail: str = ""
+
+
+@dataclass
+class FenceEvent:
+    """A fence event: ``kind`` predicted | breach | setpoint_blocked, at the vehicle's
+    reported position (the blocked setpoint's for setpoint_blocked) in the plan frame;
+    ``excursion_m`` how far that point is outside the fence (None: no Fence to measure);
+    for ``predicted`` also the predicted stopping point."""
+
+    t_s: float  # time.monotonic()
+    kind: Literal["predicted", "breach", "setpoint_blocked"]
+    north_m: float
+    east_m: float
+    excursion_m: float | None
+    stop_north_m: float | None = None
+    stop_east_m: float | None = None
+    speed_mps: float | None = None
+
+    def as_dict(self) -> dict[str, Any]:
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
 
 
 @dataclass
@@ -157,6 +222,10 @@ class FlightReport:
     plan_start_t_s: float = 0.0
     plan_end_t_s: float = math.nan
     pauses: int = 0
+    fence_events: list[FenceEvent] = field(default_factory=list)
+    max_excursion_m: float = 0.0  # largest reported excursion outside the fence, plan flown
+    predictive_fence: bool = False  # stops were predicted (the plan carried dynamics)
+    feedforward: str = "none"  # none | velocity | velocity+acceleration
 
     def kinds(self) -> list[str]:
         return [e.kind for e in self.events]
@@ -173,15 +242,41 @@ class FlightReport:
         return out
 
 
+class PlanState(NamedTuple):
+    """The plan at one time: position, velocity and (plans with dynamics) acceleration."""
+
+    position: Vec3
+    velocity: Vec3
+    acceleration: Vec3 | None  # None for unicycle plans
+
+
+def _opt(s: SampleLike, name: str) -> float | None:
+    v = getattr(s, name, None)
+    return None if v is None else float(v)
+
+
 class PlanCursor:
-    """Reads samples lazily and interpolates the plan at any mission time."""
+    """Reads samples lazily and interpolates the plan at any mission time.
+
+    Unicycle samples (position only) are interpolated linearly; the velocity is the
+    segment's. Samples with dynamics (``vn_mps``, ``ve_mps``, ``an_mps2``, ``ae_mps2``;
+    the acceleration is constant over the interval starting at the sample) are
+    interpolated along their trajectory: in interval i, with tau = t - t_i and
+    dt = t_{i+1} - t_i, velocity = V_i + A_i tau, acceleration = A_i, and position the
+    cubic Hermite of (P_i, V_i, P_{i+1}, V_{i+1}) over dt: exact at the samples and C1
+    (for a consistent constant-acceleration interval it is P_i + V_i tau + A_i tau^2 / 2
+    exactly). ``down_m`` is interpolated linearly (plans carry no vertical dynamics).
+    Every sample of a plan must carry the same columns.
+    """
 
     def __init__(self, samples: Iterable[SampleLike]) -> None:
         self._it: Iterator[SampleLike] = iter(samples)
         self._t: list[float] = []
-        self._p: list[tuple[float, float, float]] = []
+        self._p: list[Vec3] = []
+        self._va: list[tuple[float, float, float, float]] = []  # vn, ve, an, ae
         self._base = 0
         self.exhausted = False
+        self.has_dynamics: bool | None = None  # known once the first sample is read
 
     def _pull(self) -> bool:
         if self.exhausted:
@@ -193,7 +288,20 @@ class PlanCursor:
             return False
         t = float(s.t_s)
         p = (float(s.north_m), float(s.east_m), float(s.down_m))
-        if not all(math.isfinite(v) for v in (t, *p)):
+        dyn = tuple(_opt(s, k) for k in ("vn_mps", "ve_mps", "an_mps2", "ae_mps2"))
+        has = dyn[0] is not None
+        if has and any(v is None for v in dyn):
+            raise InvalidInputError(
+                "samples", f"sample at t_s={t!r} carries only part of vn/ve/an/ae"
+            )
+        if self.has_dynamics is None:
+            self.has_dynamics = has
+        elif has != self.has_dynamics:
+            raise InvalidInputError(
+                "samples", f"sample at t_s={t!r}: velocity/acceleration columns come and go"
+            )
+        vals = (t, *p, *(v for v in dyn if v is not None))
+        if not all(math.isfinite(v) for v in vals):
             raise InvalidInputError("samples", f"non-finite sample at t_s={s.t_s!r}")
         if self._t and t <= self._t[-1]:
             if t == self._t[-1]:
@@ -201,6 +309,8 @@ class PlanCursor:
             raise InvalidInputError("samples", f"t_s must increase ({t} after {self._t[-1]})")
         self._t.append(t)
         self._p.append(p)
+        if has:
+            self._va.append(dyn)  # type: ignore[arg-type]
         return True
 
     def first_t_s(self) -> float:
@@ -212,22 +322,49 @@ class PlanCursor:
         """Last sample time once the iterator is exhausted, else None."""
         return self._t[-1] if self.exhausted and self._t else None
 
-    def at(self, t_s: float) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    def at(self, t_s: float) -> tuple[Vec3, Vec3]:
         """(position, velocity) of the plan at ``t_s`` (clamped to the plan's ends)."""
+        st = self.state(t_s)
+        return st.position, st.velocity
+
+    def state(self, t_s: float) -> PlanState:
+        """Position, velocity and acceleration of the plan at ``t_s``; before the first
+        and after the last sample the end's position with zero velocity (and
+        acceleration)."""
         while (not self._t or self._t[-1] < t_s) and self._pull():
             pass
+        dyn = bool(self.has_dynamics)
+        zero: Vec3 = (0.0, 0.0, 0.0)
         i = bisect.bisect_right(self._t, t_s, lo=self._base)
         if i <= self._base:
-            return self._p[self._base], (0.0, 0.0, 0.0)
+            return PlanState(self._p[self._base], zero, zero if dyn else None)
         if i >= len(self._t):
-            return self._p[-1], (0.0, 0.0, 0.0)
+            return PlanState(self._p[-1], zero, zero if dyn else None)
         t0, t1 = self._t[i - 1], self._t[i]
         a, b = self._p[i - 1], self._p[i]
-        w = (t_s - t0) / (t1 - t0)
-        pos = (a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2]))
         dt = t1 - t0
-        vel = ((b[0] - a[0]) / dt, (b[1] - a[1]) / dt, (b[2] - a[2]) / dt)
-        return pos, vel
+        tau = t_s - t0
+        w = tau / dt
+        down = a[2] + w * (b[2] - a[2])
+        vd = (b[2] - a[2]) / dt
+        if not dyn:
+            pos = (a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), down)
+            vel = ((b[0] - a[0]) / dt, (b[1] - a[1]) / dt, vd)
+            return PlanState(pos, vel, None)
+        vn0, ve0, an0, ae0 = self._va[i - 1]
+        vn1, ve1, _, _ = self._va[i]
+        w2, w3 = w * w, w * w * w
+        h00 = 2 * w3 - 3 * w2 + 1
+        h10 = (w3 - 2 * w2 + w) * dt
+        h01 = -2 * w3 + 3 * w2
+        h11 = (w3 - w2) * dt
+        pos = (
+            h00 * a[0] + h10 * vn0 + h01 * b[0] + h11 * vn1,
+            h00 * a[1] + h10 * ve0 + h01 * b[1] + h11 * ve1,
+            down,
+        )
+        vel = (vn0 + an0 * tau, ve0 + ae0 * tau, vd)
+        return PlanState(pos, vel, (an0, ae0, 0.0))
 
     def done_at(self, t_s: float) -> bool:
         end = self.end_t_s()
@@ -244,6 +381,8 @@ class PlanCursor:
         if self._base > 50_000:
             del self._t[: self._base]
             del self._p[: self._base]
+            if self._va:
+                del self._va[: self._base]
             self._base = 0
 
 
@@ -276,6 +415,11 @@ class OffboardFlight:
         self._pump_task: asyncio.Task[None] | None = None
         self._cancel = asyncio.Event()
         self._t_plan_now = 0.0
+        self._ramp_s = self.cfg.clock_ramp_s
+        self._fence_trip: str | None = None  # "predicted" | "breach" once tripped
+        self._fence_speed_mps = 0.0  # horizontal speed when the fence tripped
+        self._outside_fence = False
+        self._vel_ne: tuple[float, float] = (0.0, 0.0)  # latest reported horizontal velocity
 
     # ------------------------------------------------------------------ reporting
     def _event(self, kind: str, detail: str = "") -> None:
@@ -297,6 +441,8 @@ class OffboardFlight:
             "setpoints_sent": self.report.setpoints_sent,
             "setpoints_blocked": self.report.setpoints_blocked,
             "outcome": self.report.outcome,
+            "max_excursion_m": self.report.max_excursion_m,
+            "fence_events": len(self.report.fence_events),
         }
 
     def vehicle_position(self) -> tuple[float, float, float] | None:
@@ -327,12 +473,30 @@ class OffboardFlight:
             self._expected_mode = EXTERNAL_MODE[drone.flavour]
             self.report.plan_start_t_s = self.cursor.first_t_s()
             self.report.reached_t_s = self.report.plan_start_t_s
+            dyn = bool(self.cursor.has_dynamics)
+            self.report.feedforward = (
+                "velocity+acceleration"
+                if dyn
+                else ("velocity" if cfg.velocity_feedforward else "none")
+            )
+            self.report.predictive_fence = cfg.fence is not None and (
+                cfg.predictive_fence == "on" or (cfg.predictive_fence == "auto" and dyn)
+            )
+            if cfg.fence is not None and not self.report.predictive_fence:
+                self._event("fence_predictive_off", "the plan carries no velocity/acceleration")
             await self._request_streams()
             self._pump_task = asyncio.create_task(self._pump())
             await self._acquire(self.report.plan_start_t_s)
             await self._fly()
             await self._end()
-            self.report.outcome = "cancelled" if self._cancel.is_set() else "completed"
+            if self._fence_trip is not None:
+                self.report.outcome = (
+                    OUTCOME_FENCE_PREDICTED
+                    if self._fence_trip == "predicted"
+                    else OUTCOME_FENCE_BREACH
+                )
+            else:
+                self.report.outcome = "cancelled" if self._cancel.is_set() else "completed"
             self._event("completed", self.report.outcome)
             return self.report
         except ModeChangedError:
@@ -478,7 +642,7 @@ class OffboardFlight:
         self._start_clock(self.report.reached_t_s)
         while True:
             self._raise_if_stopped()
-            if self._plan_done or self._cancel.is_set():
+            if self._plan_done or self._cancel.is_set() or self._fence_trip is not None:
                 return
             if self.drone.heartbeat_age_s() > self.cfg.link_timeout_s:
                 await self._link_lost()
@@ -491,6 +655,14 @@ class OffboardFlight:
             _ = loop
 
     def _start_clock(self, t_plan: float) -> None:
+        # With dynamics, the ramp's own acceleration (plan velocity / ramp, see _pump) is
+        # kept within the flown acceleration limit: a resume at 8 m/s with 1.5 m/s^2
+        # ramps over 5.3 s instead of asking for 8 m/s^2.
+        ramp = self.cfg.clock_ramp_s
+        if self.cursor.has_dynamics and ramp > 0:
+            vn, ve, _ = self.cursor.state(t_plan).velocity
+            ramp = max(ramp, math.hypot(vn, ve) / self.cfg.max_accel_mps2)
+        self._ramp_s = ramp
         self._clock_plan0 = t_plan
         self._clock_wall0 = asyncio.get_running_loop().time()
         self._sent_hist.clear()
@@ -532,14 +704,21 @@ class OffboardFlight:
     async def _end(self) -> None:
         cfg, drone, tel = self.cfg, self.drone, self.drone.telemetry
         end = self.cursor.end_t_s()
-        if not self._cancel.is_set():  # finish the plan's last leg (cancel: end here)
+        if not self._cancel.is_set() and self._fence_trip is None:
+            # finish the plan's last leg (cancel: end here)
             if end is not None:
                 self._hold_target = self.cursor.at(end)[0]
             self.phase = PHASE_END
             await self._wait(
-                lambda: self._distance_to(self._hold_target) <= max(cfg.approach_tolerance_m, 1.0),
+                lambda: (
+                    self._fence_trip is not None
+                    or self._distance_to(self._hold_target) <= max(cfg.approach_tolerance_m, 1.0)
+                ),
                 min(cfg.approach_timeout_s, 30.0),
             )
+        if self._fence_trip is not None:
+            await self._fence_stop()
+            return
         self._in_control = False
         if cfg.end_action == "none":
             self.phase = PHASE_DONE
@@ -554,6 +733,111 @@ class OffboardFlight:
             ok = await self._wait(lambda: not tel.armed, cfg.landed_timeout_s, cancellable=False)
             self._event("landed" if ok else "landing_not_confirmed")
 
+    # ------------------------------------------------------------------ fence
+    def _fence_event(
+        self,
+        kind: Literal["predicted", "breach", "setpoint_blocked"],
+        north_m: float,
+        east_m: float,
+        excursion_m: float | None,
+        **extra: float,
+    ) -> None:
+        rep = self.report
+        if len(rep.fence_events) < self.cfg.fence_events_max:
+            rep.fence_events.append(
+                FenceEvent(time.monotonic(), kind, north_m, east_m, excursion_m, **extra)
+            )
+
+    def _check_fence(self, pos: Vec3, vn_mps: float, ve_mps: float) -> None:
+        """Watch one reported position: excursion, breach, predicted stop."""
+        fence = self.cfg.fence
+        if fence is None or self.phase not in FENCE_PHASES:
+            return
+        rep, cfg = self.report, self.cfg
+        n, e = pos[0], pos[1]
+        exc = fence.excursion_m(n, e)
+        if exc > rep.max_excursion_m:
+            rep.max_excursion_m = exc
+        speed = math.hypot(vn_mps, ve_mps)
+        if exc > 0.0:
+            if not self._outside_fence:
+                self._outside_fence = True
+                self._fence_event("breach", n, e, exc, speed_mps=speed)
+                self._event("fence_breach", f"({n:.2f} N, {e:.2f} E) {exc:.2f} m outside")
+            if self._fence_trip is None:
+                self._trip_fence("breach", speed)
+            return
+        self._outside_fence = False
+        if self._fence_trip is not None or not rep.predictive_fence:
+            return
+        pred = fence.predict(n, e, vn_mps, ve_mps, cfg.max_accel_mps2, cfg.max_jerk_mps3)
+        if pred.breach:
+            self._fence_event(
+                "predicted",
+                n,
+                e,
+                exc,
+                stop_north_m=pred.stop_north_m,
+                stop_east_m=pred.stop_east_m,
+                speed_mps=speed,
+            )
+            self._event(
+                "fence_predicted",
+                f"at {speed:.1f} m/s from ({n:.2f} N, {e:.2f} E) the stop is "
+                f"({pred.stop_north_m:.2f} N, {pred.stop_east_m:.2f} E), "
+                f"{pred.stopping_distance_m:.2f} m on: outside the {fence.margin_m:g} m margin",
+            )
+            self._trip_fence("predicted", speed)
+
+    def _trip_fence(self, kind: str, speed_mps: float) -> None:
+        """Stop advancing the plan and brake at once (not at the next pump tick)."""
+        self._fence_trip = kind
+        self._fence_speed_mps = speed_mps
+        self.phase = PHASE_BRAKE
+        self._send_brake()
+
+    def _send_brake(self) -> None:
+        # Velocity-only zero (type mask 0x0DC7): PX4's velocity loop and ArduPilot's
+        # GUIDED velocity control brake at the acceleration the vehicle has, with no
+        # position target to overshoot. A position target at the predicted stop would
+        # make PX4's P loop (vel = MPC_XY_P * error, not braking-shaped) speed up
+        # towards it; one at the current position would be flown past and returned to.
+        self.drone.send_velocity_target_local_ned(0.0, 0.0, 0.0)
+        rep = self.report
+        rep.setpoints_sent += 1
+        if len(rep.send_times_s) < self.cfg.record_max:
+            rep.send_times_s.append(time.monotonic())
+
+    async def _fence_stop(self) -> None:
+        """Brake until stopped, then the fence action (hold / rtl / land)."""
+        cfg, drone, tel = self.cfg, self.drone, self.drone.telemetry
+        assert drone.flavour is not None
+        self.phase = PHASE_BRAKE
+        v0 = self._fence_speed_mps
+        timeout_s = v0 / cfg.max_accel_mps2 + 3.0
+        ok = await self._wait(
+            lambda: math.hypot(*self._vel_ne) <= cfg.brake_stopped_mps,
+            timeout_s,
+            cancellable=False,
+        )
+        self._event(
+            "fence_braked" if ok else "fence_brake_timeout",
+            f"from {v0:.1f} m/s; {math.hypot(*self._vel_ne):.2f} m/s now",
+        )
+        self._in_control = False
+        self.phase = PHASE_DONE  # stop streaming: the autopilot's own mode takes over
+        action = cfg.fence_action
+        if action == "hold":
+            await drone.set_mode(HOLD_MODE[drone.flavour], **self._cmd_kw())
+        elif action == "land":
+            await drone.land(**self._cmd_kw())
+        else:
+            await drone.return_to_launch(**self._cmd_kw())
+        self._event(f"fence_{action}")
+        if action != "hold" and cfg.wait_landed:
+            ok = await self._wait(lambda: not tel.armed, cfg.landed_timeout_s, cancellable=False)
+            self._event("landed" if ok else "landing_not_confirmed")
+
     # ------------------------------------------------------------------ receive hooks
     def _on_message(self, msg: Any) -> None:
         t = msg.get_type()
@@ -562,7 +846,7 @@ class OffboardFlight:
         elif t in ("LOCAL_POSITION_NED", "GLOBAL_POSITION_INT"):
             want = "GLOBAL_POSITION_INT" if self.cfg.frame == "global" else "LOCAL_POSITION_NED"
             if t == want:
-                self._on_position()
+                self._on_position(msg)
         elif t == "STATUSTEXT":
             text = msg.text if isinstance(msg.text, str) else msg.text.decode(errors="replace")
             self._event("statustext", text.rstrip("\x00"))
@@ -587,13 +871,19 @@ class OffboardFlight:
         self._event("mode_changed", f"{tel.mode} (expected {self._expected_mode})")
         self._stop_exc = ModeChangedError(tel.mode, self._expected_mode)
 
-    def _on_position(self) -> None:
+    def _on_position(self, msg: Any = None) -> None:
         pos = self.vehicle_position()
         if pos is None:
             return
         rep = self.report
         if len(rep.reported) < self.cfg.record_max:
             rep.reported.append((time.monotonic(), *pos))
+        if msg is not None:
+            if msg.get_type() == "GLOBAL_POSITION_INT":  # cm/s, NED
+                self._vel_ne = (msg.vx / 100.0, msg.vy / 100.0)
+            else:
+                self._vel_ne = (float(msg.vx), float(msg.vy))
+            self._check_fence(pos, *self._vel_ne)
         hist = self._sent_hist
         if not hist:
             return
@@ -629,32 +919,45 @@ class OffboardFlight:
         while True:
             now = loop.time()
             phase = self.phase
-            target: tuple[float, float, float] | None = None
-            vel: tuple[float, float, float] | None = None
+            target: Vec3 | None = None
+            vel: Vec3 | None = None
+            acc: Vec3 | None = None
             t_plan: float | None = None
             if phase == PHASE_MISSION:
                 tau = now - self._clock_wall0
-                ramp = self.cfg.clock_ramp_s
+                ramp = self._ramp_s
                 if tau < ramp:  # clock speed ramps 0 -> 1: the vehicle can keep up
                     t_plan = self._clock_plan0 + tau * tau / (2.0 * ramp)
                     speed = tau / ramp
+                    dspeed = 1.0 / ramp  # d(speed)/d(wall time)
                 else:
                     t_plan = self._clock_plan0 + tau - ramp / 2.0
                     speed = 1.0
+                    dspeed = 0.0
                 if self.cursor.done_at(t_plan):
                     end = self.cursor.end_t_s()
                     assert end is not None
                     t_plan = end
                     self._plan_done = True
-                target, vel = self.cursor.at(t_plan)
-                if speed < 1.0:
-                    vel = (vel[0] * speed, vel[1] * speed, vel[2] * speed)
+                target, pvel, pacc = self.cursor.state(t_plan)
+                # on the ramped clock (plan time advancing at `speed`): velocity scales
+                # by speed, acceleration by the chain rule A speed^2 + V d(speed)/dt
+                vel = (pvel[0] * speed, pvel[1] * speed, pvel[2] * speed)
+                if pacc is not None:
+                    s2 = speed * speed
+                    acc = (
+                        pacc[0] * s2 + pvel[0] * dspeed,
+                        pacc[1] * s2 + pvel[1] * dspeed,
+                        pacc[2] * s2 + pvel[2] * dspeed,
+                    )
                 self._t_plan_now = t_plan
                 self.cursor.forget_before(self.report.reached_t_s - 1.0)
+            elif phase == PHASE_BRAKE:
+                self._send_brake()
             elif phase in STREAMING_PHASES:
                 target = self._hold_target
             if target is not None:
-                self._emit(target, vel, t_plan)
+                self._emit(target, vel, t_plan, acc)
             next_t += period
             now = loop.time()
             if next_t <= now:
@@ -667,9 +970,10 @@ class OffboardFlight:
 
     def _emit(
         self,
-        target: tuple[float, float, float],
-        vel: tuple[float, float, float] | None,
+        target: Vec3,
+        vel: Vec3 | None,
         t_plan: float | None,
+        acc: Vec3 | None = None,
     ) -> None:
         rep = self.report
         if not self._inside(target):
@@ -677,6 +981,9 @@ class OffboardFlight:
             if not self._outside:
                 self._outside = True
                 self._event("geofence", f"setpoint ({target[0]:.1f}, {target[1]:.1f}) blocked")
+                fence = self.cfg.fence
+                exc = fence.excursion_m(target[0], target[1]) if fence is not None else None
+                self._fence_event("setpoint_blocked", target[0], target[1], exc)
             if self.cfg.on_geofence == "abort":
                 self._stop_exc = GeofenceViolation(target[0], target[1], t_plan or math.nan)
                 self.phase = PHASE_STOPPED
@@ -684,19 +991,24 @@ class OffboardFlight:
                 return
             if self._last_good is None or not self._inside(self._last_good):
                 return
-            target, vel, t_plan = self._last_good, None, None
+            target, vel, acc, t_plan = self._last_good, None, None, None
         elif self._outside:
             self._outside = False
             self._event("geofence_clear", f"plan back inside at t={t_plan}")
         self._last_good = target
-        ff = vel if self.cfg.velocity_feedforward else None
+        # Feed-forward: plans with dynamics always carry velocity and acceleration
+        # (type mask 0x0C00 local; the global message carries position + velocity,
+        # 0x0DC0); unicycle plans velocity only when velocity_feedforward is on.
+        ff = vel if (acc is not None or self.cfg.velocity_feedforward) else None
         drone = self.drone
         if self.cfg.frame == "global":
             assert self.cfg.origin is not None
             lat, lon, alt = ned_to_geodetic(self.cfg.origin, *target)
             drone.send_position_target_global_int(lat, lon, alt, velocity_ned_mps=ff)
         else:
-            drone.send_position_target_local_ned(*target, velocity_ned_mps=ff)
+            drone.send_position_target_local_ned(
+                *target, velocity_ned_mps=ff, acceleration_ned_mps2=acc if ff else None
+            )
         rep.setpoints_sent += 1
         t_now = time.monotonic()
         if len(rep.send_times_s) < self.cfg.record_max:

@@ -18,11 +18,12 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import math
+import struct
 import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -30,23 +31,56 @@ from uavchaos.mavlink.errors import (
     CommandDeniedError,
     CommandTimeoutError,
     HeartbeatTimeoutError,
+    ParamTimeoutError,
 )
 from uavchaos.mavlink.geo import GeoOrigin
 from uavchaos.mavlink.modes import Flavour, decode_mode, encode_mode, flavour_of_autopilot
 from uavchaos.mavlink.transport import Transport, make_transport, parse_connection
 
+if TYPE_CHECKING:
+    from uavchaos.mavlink.limits import AutopilotLimits
+
 M = mavlink
 SIGNING_EPOCH_S = 1420070400  # MAVLink signing timestamps count 10 us since 2015-01-01
 
+# SET_POSITION_TARGET_* type_mask (MAVLink common.xml, enum POSITION_TARGET_TYPEMASK; a set
+# bit means "ignore"): bits 0-2 x/y/z position (0x007), 3-5 vx/vy/vz (0x038), 6-8
+# ax/ay/az (0x1C0), 9 force instead of acceleration (0x200), 10 yaw (0x400), 11 yaw rate
+# (0x800). Yaw and yaw rate are always ignored here unless ``yaw_rad`` is given.
 POSITION_ONLY_MASK = 0x0DF8  # ignore velocity, acceleration, yaw, yaw rate
 POSITION_YAW_MASK = 0x09F8  # position + yaw (what MAVSDK sends)
 POSITION_VELOCITY_MASK = 0x0DC0  # position + velocity feed-forward
+POSITION_VELOCITY_ACCEL_MASK = 0x0C00  # position + velocity + acceleration feed-forward
+VELOCITY_ONLY_MASK = 0x0DC7  # velocity only (the fence's brake: v = 0)
+
+# MAV_PARAM_TYPE integer types and their struct codes (little endian), for PARAM_VALUE
+_PARAM_INT_CODES = {
+    M.MAV_PARAM_TYPE_UINT8: "<B",
+    M.MAV_PARAM_TYPE_INT8: "<b",
+    M.MAV_PARAM_TYPE_UINT16: "<H",
+    M.MAV_PARAM_TYPE_INT16: "<h",
+    M.MAV_PARAM_TYPE_UINT32: "<I",
+    M.MAV_PARAM_TYPE_INT32: "<i",
+}
 
 RETRY_RESULTS = (
     M.MAV_RESULT_TEMPORARILY_REJECTED,
     M.MAV_RESULT_DENIED,
     M.MAV_RESULT_FAILED,
 )
+
+
+def decode_param_value(value: float, param_type: int, bytewise: bool) -> float:
+    """The number a PARAM_VALUE carries. REAL32 is the float itself; an integer type is
+    either cast to float (ArduPilot, C-cast encoding) or its bytes are copied into the
+    float field (PX4, byte-wise encoding: mavlink.io *Parameter Protocol*, "Parameter
+    Encoding"; MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE / _C_CAST)."""
+    code = _PARAM_INT_CODES.get(int(param_type))
+    if code is None or not bytewise:
+        return float(value)
+    raw = struct.pack("<f", float(value))
+    size = struct.calcsize(code)
+    return float(struct.unpack(code, raw[:size])[0])
 
 
 def command_name(cmd: int) -> str:
@@ -467,6 +501,59 @@ class Drone:
             await asyncio.sleep(0.02)
         return True
 
+    # ------------------------------------------------------------------ parameters
+    async def get_param(self, name: str, timeout_s: float = 1.0, resends: int = 2) -> float:
+        """One parameter's value: PARAM_REQUEST_READ by name (param_index -1), resent
+        ``resends`` times at ``timeout_s / (resends + 1)`` intervals while no PARAM_VALUE
+        with that name arrives; the value decoded with the flavour's encoding (PX4
+        byte-wise, ArduPilot C-cast). Raises :class:`ParamTimeoutError` (an unknown
+        parameter is not answered at all, so it times out the same way)."""
+        if not name or len(name) > 16:
+            from uavchaos.errors import InvalidInputError
+
+            raise InvalidInputError("name", f"a parameter id has 1..16 characters: {name!r}")
+
+        def is_it(msg: Any) -> bool:
+            pid = msg.param_id
+            if isinstance(pid, bytes):
+                pid = pid.decode(errors="ignore")
+            return bool(pid.rstrip("\x00") == name) and msg.get_srcSystem() == (
+                self.target_system or msg.get_srcSystem()
+            )
+
+        loop = asyncio.get_running_loop()
+        fut: asyncio.Future[Any] = loop.create_future()
+
+        def cb(msg: Any) -> None:
+            if msg.get_type() == "PARAM_VALUE" and not fut.done() and is_it(msg):
+                fut.set_result(msg)
+
+        self.add_listener(cb)
+        attempts = 0
+        try:
+            slot = timeout_s / (resends + 1)
+            for _ in range(resends + 1):
+                self.mav.param_request_read_send(
+                    self.target_system or 1, self.target_component, name.encode(), -1
+                )
+                attempts += 1
+                with contextlib.suppress(TimeoutError):
+                    msg = await asyncio.wait_for(asyncio.shield(fut), slot)
+                    bytewise = self.flavour != Flavour.ARDUPILOT
+                    return decode_param_value(msg.param_value, msg.param_type, bytewise)
+            raise ParamTimeoutError(name, timeout_s, attempts)
+        finally:
+            self.remove_listener(cb)
+            if not fut.done():
+                fut.cancel()
+
+    async def read_limits(self, timeout_s: float = 1.0) -> AutopilotLimits:
+        """The horizontal limits the autopilot flies with (see
+        :func:`uavchaos.mavlink.limits.read_autopilot_limits`); missing ones are None."""
+        from uavchaos.mavlink.limits import read_autopilot_limits
+
+        return await read_autopilot_limits(self, timeout_s)
+
     # ------------------------------------------------------------------ setpoints
     def send_position_target_local_ned(
         self,
@@ -475,15 +562,22 @@ class Drone:
         down_m: float,
         *,
         velocity_ned_mps: tuple[float, float, float] | None = None,
+        acceleration_ned_mps2: tuple[float, float, float] | None = None,
         yaw_rad: float | None = None,
         time_boot_ms: int = 0,
     ) -> int:
-        """SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED; returns the type mask."""
+        """SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED; returns the type mask:
+        position only (0x0DF8), + velocity (0x0DC0), + velocity and acceleration
+        feed-forward (0x0C00; acceleration needs the velocity)."""
         mask = POSITION_ONLY_MASK
         vn = ve = vd = 0.0
+        an = ae = ad = 0.0
         if velocity_ned_mps is not None:
             mask = POSITION_VELOCITY_MASK
             vn, ve, vd = velocity_ned_mps
+            if acceleration_ned_mps2 is not None:
+                mask = POSITION_VELOCITY_ACCEL_MASK
+                an, ae, ad = acceleration_ned_mps2
         yaw = 0.0
         if yaw_rad is not None:
             mask &= ~0x0400
@@ -500,13 +594,42 @@ class Drone:
             vn,
             ve,
             vd,
-            0.0,
-            0.0,
-            0.0,
+            an,
+            ae,
+            ad,
             yaw,
             0.0,
         )
         return mask
+
+    def send_velocity_target_local_ned(
+        self,
+        vn_mps: float,
+        ve_mps: float,
+        vd_mps: float,
+        *,
+        time_boot_ms: int = 0,
+    ) -> int:
+        """A velocity-only SET_POSITION_TARGET_LOCAL_NED (type mask 0x0DC7)."""
+        self.mav.set_position_target_local_ned_send(
+            time_boot_ms,
+            self.target_system or 1,
+            self.target_component,
+            M.MAV_FRAME_LOCAL_NED,
+            VELOCITY_ONLY_MASK,
+            0.0,
+            0.0,
+            0.0,
+            vn_mps,
+            ve_mps,
+            vd_mps,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        )
+        return VELOCITY_ONLY_MASK
 
     def send_position_target_global_int(
         self,
