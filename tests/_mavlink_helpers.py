@@ -150,3 +150,40 @@ class ConcurrentScenarios:
 
     def result(self, name: str, timeout_s: float = 120.0):  # noqa: ANN201
         return self._futures[name].result(timeout_s)
+
+
+def straight_dynamic(
+    speed_mps: float = 8.0,
+    accel_mps2: float = 1.2,
+    cruise_s: float = 2.0,
+    brake_mps2: float = 3.0,
+    start_ne: tuple[float, float] = (2.0, 0.0),
+    altitude_m: float = 4.0,
+    dt_s: float = 0.1,
+) -> list:
+    """A hand-made plan with dynamics (Sample vn/ve/an/ae): north from ``start_ne``,
+    speeding up at ``accel_mps2`` to ``speed_mps``, cruising ``cruise_s``, braking at
+    ``brake_mps2`` to a stop; piecewise-constant acceleration integrated exactly."""
+    from uavchaos.planning.types import Sample
+
+    def steps(duration_s: float) -> int:
+        return max(1, round(duration_s / dt_s))
+
+    n1, n3 = steps(speed_mps / accel_mps2), steps(speed_mps / brake_mps2)
+    phases = [
+        (n1, speed_mps / (n1 * dt_s)),
+        (steps(cruise_s), 0.0),
+        (n3, -speed_mps / (n3 * dt_s)),
+    ]
+    out = []
+    t, n, v = 0.0, float(start_ne[0]), 0.0
+    k = 0
+    for count, a in phases:
+        for _ in range(count):
+            out.append(Sample(t, n, start_ne[1], -altitude_m, v, 0.0, a, 0.0))
+            n += v * dt_s + 0.5 * a * dt_s * dt_s
+            v += a * dt_s
+            k += 1
+            t = k * dt_s
+    out.append(Sample(t, n, start_ne[1], -altitude_m, 0.0, 0.0, 0.0, 0.0))
+    return out

@@ -331,8 +331,8 @@ class PlanCursor:
         """Position, velocity and acceleration of the plan at ``t_s``; before the first
         and after the last sample the end's position with zero velocity (and
         acceleration)."""
-        while (not self._t or self._t[-1] < t_s) and self._pull():
-            pass
+        while (not self._t or self._t[-1] <= t_s) and self._pull():
+            pass  # up to the first sample after t_s: the interval holding it
         dyn = bool(self.has_dynamics)
         zero: Vec3 = (0.0, 0.0, 0.0)
         i = bisect.bisect_right(self._t, t_s, lo=self._base)
