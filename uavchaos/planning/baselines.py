@@ -42,7 +42,8 @@ from uavchaos.errors import InvalidInputError
 from uavchaos.planning.coverage import CoverageGrid, mark_segment
 from uavchaos.planning.environment import Environment
 from uavchaos.planning.freespace import FreeSpace, build_free_space, mirror_move, segment_is_free
-from uavchaos.planning.planner import PlanResult, approach_leg, record_times_to_target
+from uavchaos.planning.planner import PlanResult, approach_leg
+from uavchaos.planning.trajectory import TrajectoryShaper, record_times_to_target
 from uavchaos.planning.types import SampleBlock, Sensor, StopCondition, Vehicle
 
 BLOCK_STEPS = 1001
@@ -109,7 +110,8 @@ class _BaselineBase:
         return self.pos[2] >= self._t_max() or self.grid.covered_count >= self._target_count()
 
     def _block(self, t, x, y, cov, phase: str) -> SampleBlock:
-        record_times_to_target(self.times_to_target, self.stop, t, cov)
+        if not self.vehicle.dynamic:
+            record_times_to_target(self.times_to_target, self.stop, t, cov)
         return SampleBlock(t, y, x, np.full(len(t), self.vehicle.down_m), cov, phase)
 
     def _approach(self) -> SampleBlock:
@@ -123,7 +125,18 @@ class _BaselineBase:
         self.pos[:] = (x[-1], y[-1], t[-1])
         return self._block(t, x, y, cov, "approach")
 
-    def blocks(self) -> Iterator[SampleBlock]:  # pragma: no cover - abstract
+    def blocks(self) -> Iterator[SampleBlock]:
+        """The baseline's path; with the multicopter model re-timed into a trajectory
+        under the same limits as the chaotic planners (its lane ends brake too)."""
+        if not self.vehicle.dynamic:
+            yield from self._path_blocks()
+            return
+        shaper = TrajectoryShaper(self.free_space, self.vehicle, self.stop)
+        for block in shaper.shape(self._path_blocks()):
+            shaper.record_times(self.times_to_target, block)
+            yield block
+
+    def _path_blocks(self) -> Iterator[SampleBlock]:  # pragma: no cover - abstract
         raise NotImplementedError
 
     def run(self) -> PlanResult:
@@ -231,7 +244,7 @@ class WalkPlanner(_BaselineBase):
             k += take
         return out
 
-    def blocks(self) -> Iterator[SampleBlock]:
+    def _path_blocks(self) -> Iterator[SampleBlock]:
         yield self._approach()
         g = self.grid
         step = self.vehicle.speed_mps * self.dt_s
@@ -353,7 +366,7 @@ class BoustrophedonPlanner(_BaselineBase):
             cur = other
         return out
 
-    def blocks(self) -> Iterator[SampleBlock]:
+    def _path_blocks(self) -> Iterator[SampleBlock]:
         yield self._approach()
         wp = np.array(self.waypoints())
         step = self.vehicle.speed_mps * self.dt_s

@@ -28,6 +28,7 @@ from uavchaos.planning.coverage import CoverageGrid, time_to
 from uavchaos.planning.environment import Environment
 from uavchaos.planning.freespace import FreeSpace, build_free_space
 from uavchaos.planning.kernels import flow_block, map_block
+from uavchaos.planning.trajectory import TrajectoryShaper, record_times_to_target
 from uavchaos.planning.types import Sample, SampleBlock, Sensor, StopCondition, Vehicle
 from uavchaos.systems import get_system
 from uavchaos.systems.base import DynamicalSystem
@@ -205,21 +206,6 @@ def approach_leg(
     return t, x0 + frac * (x1 - x0), y0 + frac * (y1 - y0)
 
 
-def record_times_to_target(
-    times: dict[float, float], stop: StopCondition, t_s: np.ndarray, coverage: np.ndarray
-) -> None:
-    """Add to ``times`` every target of ``stop`` first reached within this block."""
-    if not len(coverage):
-        return
-    last = float(coverage[-1])  # coverage never falls within a lap: a cheap pre-check
-    targets = stop.targets + ((stop.target_coverage,) if stop.target_coverage else ())
-    for target in targets:
-        if target not in times and last >= target - 1e-12:
-            tt = time_to(t_s, coverage, target)
-            if tt is not None:
-                times[target] = tt
-
-
 class Planner:
     """A lazy coverage planner over one environment (see module docstring)."""
 
@@ -269,6 +255,12 @@ class Planner:
         self.checkpoint_sink: Callable[[int, Planner], None] | None = None
         self._resumable = False
         self._last_checkpoint = 0
+        #: multicopter model: the path is re-timed into a trackable trajectory
+        self.shaper: TrajectoryShaper | None = (
+            TrajectoryShaper(self.free_space, self.vehicle, self.stop)
+            if self.vehicle.dynamic
+            else None
+        )
 
     # -- state -----------------------------------------------------------------------
     @property
@@ -310,7 +302,7 @@ class Planner:
             coverage=cov,
             phase=phase,
         )
-        if self.lap == 0:
+        if self.lap == 0 and self.shaper is None:
             record_times_to_target(self.times_to_target, self.stop, t, cov)
         self.samples_emitted += n
         self.blocks_emitted += 1
@@ -409,11 +401,28 @@ class Planner:
             return False
         return self.grid.covered_count >= self._target_count()
 
+    @property
+    def samples_out(self) -> int:
+        """Samples handed to the consumer so far (the path's samples for a unicycle, the
+        re-timed trajectory's for a multicopter, which lags the path by a horizon)."""
+        return self.samples_emitted if self.shaper is None else self.shaper.emitted
+
     def blocks(self) -> Iterator[SampleBlock]:
         """Lazily yield blocks of samples until the stop condition holds (or forever).
 
         On a planner made by :meth:`checkpoint`, continues from the checkpoint instead:
-        the samples are then exactly those the original produced from that point on."""
+        the samples are then exactly those the original produced from that point on.
+        With the multicopter model the blocks are the re-timed trajectory
+        (:mod:`uavchaos.planning.trajectory`): same positions and coverage, new times,
+        velocity and acceleration columns."""
+        if self.shaper is None:
+            yield from self._path_blocks()
+            return
+        for block in self.shaper.shape(self._path_blocks()):
+            self.shaper.record_times(self.times_to_target, block)
+            yield block
+
+    def _path_blocks(self) -> Iterator[SampleBlock]:
         if self._resumable:
             self._resumable = False
             yield from self._generate()
@@ -455,7 +464,7 @@ class Planner:
                 and self.samples_emitted - self._last_checkpoint >= every
             ):
                 self._last_checkpoint = self.samples_emitted
-                self.checkpoint_sink(self.samples_emitted, self.checkpoint())
+                self.checkpoint_sink(self.samples_out, self.checkpoint())
             block = self._motion_block(self.config.block_steps)
             if len(block):
                 yield block
@@ -506,11 +515,17 @@ class PlanResult:
     chaotic: bool | None
     covered: np.ndarray
     free: np.ndarray
+    vn_mps: np.ndarray | None = None
+    ve_mps: np.ndarray | None = None
+    an_mps2: np.ndarray | None = None
+    ae_mps2: np.ndarray | None = None
 
     @classmethod
     def from_blocks(cls, planner: Planner, blocks: list[SampleBlock]) -> PlanResult:
         def cat(name: str) -> np.ndarray:
             return np.concatenate([getattr(b, name) for b in blocks])
+
+        dyn = bool(blocks) and all(b.has_dynamics for b in blocks)
 
         return cls(
             cat("t_s"),
@@ -524,6 +539,7 @@ class PlanResult:
             planner.chaotic,
             planner.grid.covered.copy(),
             planner.grid.free.copy(),
+            *((cat("vn_mps"), cat("ve_mps"), cat("an_mps2"), cat("ae_mps2")) if dyn else ()),
         )
 
     def time_to(self, target: float) -> float | None:
