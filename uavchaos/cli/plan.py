@@ -35,6 +35,23 @@ def register(sub: argparse._SubParsersAction) -> None:
     veh = p.add_argument_group("vehicle and sensor")
     veh.add_argument("--speed", type=float, default=1.0, help="speed_mps (default 1)")
     veh.add_argument("--altitude", type=float, default=10.0, help="altitude_m (default 10)")
+    veh.add_argument(
+        "--model",
+        choices=("unicycle", "multicopter"),
+        default="unicycle",
+        help="vehicle model: the thesis' unicycle (default here) or a multicopter with "
+        "acceleration and jerk limits (the default of everything that flies)",
+    )
+    veh.add_argument(
+        "--max-accel", type=float, default=3.0, help="max_accel_mps2 (PX4 MPC_ACC_HOR, 3)"
+    )
+    veh.add_argument(
+        "--max-jerk",
+        type=_optional_float,
+        default=4.0,
+        help="max_jerk_mps3 (PX4 MPC_JERK_AUTO, 4; 'none': no jerk term)",
+    )
+    veh.add_argument("--max-speed", type=float, default=None, help="max_speed_mps bound")
     veh.add_argument("--sensing-range", type=float, default=1.0, help="range_m (default 1)")
     veh.add_argument("--coverage-model", choices=("thesis", "footprint"), default="thesis")
     veh.add_argument("--cell", type=float, default=None, help="grid cell_m (default by model)")
@@ -65,6 +82,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     out.add_argument("--quiet", action="store_true", help="no progress bar")
     out.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=run)
+
+
+def _optional_float(text: str) -> float | None:
+    if text.strip().lower() in ("none", "null", "off"):
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number or 'none', got {text!r}") from None
 
 
 def _pair(text: str, field: str) -> tuple[float, float]:
@@ -160,12 +186,24 @@ def build_planner(args: argparse.Namespace):
         zones=(zx, zy),
     )
     stop = StopCondition(target_coverage=args.target, max_time_s=args.max_time)
-    vehicle = Vehicle(speed_mps=args.speed, altitude_m=args.altitude)
+    vehicle = Vehicle(
+        speed_mps=args.speed,
+        altitude_m=args.altitude,
+        model=args.model,
+        max_accel_mps2=args.max_accel,
+        max_jerk_mps3=args.max_jerk,
+        max_speed_mps=args.max_speed,
+    )
     sensor = Sensor(range_m=args.sensing_range, model=args.coverage_model, cell_m=args.cell)
     return make_planner(env, vehicle, sensor, config, stop)
 
 
-def _open_writer(path: Path):
+DYNAMIC_COLUMNS = ("vn_mps", "ve_mps", "an_mps2", "ae_mps2")
+
+
+def _open_writer(path: Path, dynamic: bool = False):
+    """The samples file and a row format; multicopter plans add velocity and
+    acceleration columns (``vn_mps, ve_mps, an_mps2, ae_mps2``)."""
     suffix = path.suffix.lower()
     if suffix not in (".ndjson", ".csv"):
         raise InvalidInputError("--out", f"must end in .ndjson or .csv, got {path.name!r}")
@@ -174,11 +212,12 @@ def _open_writer(path: Path):
         fh = path.open("w", newline="")
     except OSError as exc:
         raise InvalidInputError("--out", f"cannot write {path}: {exc.strerror}") from None
+    names = ("t_s", "north_m", "east_m", "down_m") + (DYNAMIC_COLUMNS if dynamic else ())
     if suffix == ".csv":
-        fh.write("t_s,north_m,east_m,down_m\n")
-        fmt = "{:.4f},{:.4f},{:.4f},{:.4f}\n"
+        fh.write(",".join(names) + "\n")
+        fmt = ",".join("{:.4f}" for _ in names) + "\n"
     else:
-        fmt = '{{"t_s": {:.4f}, "north_m": {:.4f}, "east_m": {:.4f}, "down_m": {:.4f}}}\n'
+        fmt = "{{" + ", ".join(f'"{k}": {{:.4f}}' for k in names) + "}}\n"
     return fh, fmt
 
 
@@ -190,7 +229,8 @@ def run(args: argparse.Namespace) -> int:
     planner = build_planner(args)
     if planner.stop.endless:
         raise CLIError("an endless plan needs --max-time or a --target")
-    fh, fmt = _open_writer(args.out) if args.out else (None, "")
+    dynamic = planner.vehicle.dynamic
+    fh, fmt = _open_writer(args.out, dynamic) if args.out else (None, "")
     bar = None
     if not args.quiet:
         from tqdm import tqdm
@@ -208,11 +248,17 @@ def run(args: argparse.Namespace) -> int:
     n_samples = 0
     length_m = 0.0
     last = None
+    t_end_s, coverage = 0.0, 0.0
     try:
         for block in planner.blocks():
             n_samples += len(block)
+            if len(block):
+                t_end_s, coverage = float(block.t_s[-1]), float(block.coverage[-1])
             if fh is not None:
-                cols = np.column_stack([block.t_s, block.north_m, block.east_m, block.down_m])
+                cols = np.column_stack(
+                    [block.t_s, block.north_m, block.east_m, block.down_m]
+                    + ([getattr(block, k) for k in DYNAMIC_COLUMNS] if dynamic else [])
+                )
                 fh.write("".join(fmt.format(*row) for row in cols.tolist()))
             n, e = block.north_m, block.east_m
             if last is not None:
@@ -223,8 +269,8 @@ def run(args: argparse.Namespace) -> int:
                 path_n.append(n)
                 path_e.append(e)
             if bar is not None:
-                bar.n = 100.0 * planner.coverage_fraction
-                bar.set_postfix_str(f"t={planner.t_s:,.0f} s", refresh=True)
+                bar.n = 100.0 * coverage
+                bar.set_postfix_str(f"t={t_end_s:,.0f} s", refresh=True)
     finally:
         if fh is not None:
             fh.close()
@@ -235,8 +281,9 @@ def run(args: argparse.Namespace) -> int:
         "system": planner.config.system,
         "environment": planner.env.name,
         "samples": n_samples,
-        "t_end_s": round(planner.t_s, 3),
-        "coverage": round(planner.coverage_fraction, 6),
+        "vehicle_model": planner.vehicle.model,
+        "t_end_s": round(t_end_s, 3),
+        "coverage": round(coverage, 6),
         "time_to_90_s": None if t90 is None else round(t90, 3),
         "times_to_target_s": {
             f"{k:g}": round(v, 3) for k, v in sorted(planner.times_to_target.items())
@@ -258,7 +305,7 @@ def run(args: argparse.Namespace) -> int:
             args.plot,
             free_mask=planner.grid.free,
             title=f"{planner.config.system} on {planner.env.name}: "
-            f"{100 * planner.coverage_fraction:.1f} % at t = {planner.t_s:,.0f} s",
+            f"{100 * coverage:.1f} % at t = {t_end_s:,.0f} s",
         )
         summary["plot"] = str(args.plot)
     if args.json:

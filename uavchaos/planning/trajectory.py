@@ -57,9 +57,6 @@ from uavchaos.planning.types import SampleBlock, StopCondition, Vehicle
 MIN_CHORD_M = 1e-9
 #: relative slack kept below the acceleration bound, so rounding never breaks it
 _SLACK = 1.0 - 1e-9
-#: the largest share of an interval's acceleration budget spent on turning (the rest is
-#: left for braking and speeding up); see :func:`profile_kernel`
-TURN_SHARE_MAX = 0.7
 
 
 @njit(cache=True)
@@ -96,6 +93,15 @@ def _tangents(x, y, tx, ty, reverse, i0):
 
 
 @njit(cache=True)
+def _up(b: float, k: float, q: float) -> float:
+    """Largest b' >= b with (b' - b)^2 + q b'^2 <= k^2 (b, b' squared speeds)."""
+    disc = k * k * (1.0 + q) - q * b * b
+    if disc < 0.0:
+        disc = 0.0
+    return (b + math.sqrt(disc)) / (1.0 + q)
+
+
+@njit(cache=True)
 def profile_kernel(
     x,
     y,
@@ -115,18 +121,21 @@ def profile_kernel(
     """Time-optimal speeds ``out_v`` along the polyline (x, y) with unit tangents (tx, ty):
     ``out_v[0] = v0`` (fixed), ``out_v[-1] = 0`` (terminal stop).
 
-    Each interval's acceleration budget ``K = 2 l a`` is split between turning and speed
-    change: with ``d = |T' - T|``, ``|w T' - v T| <= |w - v| + min(v, w) d``, so the
-    bound holds when both speeds are at most ``U = sqrt(beta l a / d)`` (turning uses at
-    most ``beta K``) and ``|w^2 - v^2| <= 2 l (1 - beta) a`` (speed change uses the rest).
-    ``beta`` is what turning at full speed needs, at most ``TURN_SHARE_MAX``. The speed
-    change part is the classic 1-D forward/backward pass, which is exact and monotone,
-    so a committed speed is feasible for every continuation.
+    Interval i (chord l, tangents T, T' with T . T' = c, end speeds v, w) has the
+    acceleration ``|w T' - v T| (v + w) / (2 l)``, and
+    ``|w T' - v T|^2 (v + w)^2 = (w^2 - v^2)^2 + 2 v w (1 - c) (v + w)^2``. With squared
+    speeds b = v^2, b' = w^2 and B = max(b, b') the second term is at most ``q B^2``,
+    ``q = 8 (1 - c)``, so ``(b' - b)^2 + q B^2 <= (2 l a)^2`` bounds the acceleration: a
+    friction circle shared by braking and turning. It caps both speeds of a sharp
+    interval (``q B^2 <= (2 l a)^2``) and limits the change of b between them by a bound
+    that only shrinks as B grows, so the classic forward (accelerate) / backward (brake)
+    pass on b is exact and monotone: a lower terminal speed never raises a committed one,
+    hence a committed speed is feasible for every continuation.
     """
     n = x.shape[0]
-    vlim = np.empty(n)
-    atan = np.empty(n)
-    cap = np.empty(n)
+    blim = np.empty(n)
+    kk = np.empty(n)
+    qq = np.empty(n)
     reach = stopping_distance_kernel(vmax, amax, jmax) + 1.0
     for i in range(n):
         lim = 0.0 if reverse[i] else vmax
@@ -138,29 +147,27 @@ def profile_kernel(
             if k >= 0:
                 room = t * reach * (1.0 - 1e-9) - 1e-9
                 lim = min(lim, _speed_for_distance(room, amax, jmax))
-        vlim[i] = lim
-        cap[i] = vmax
-        if i + 1 < n:  # the interval's split of the acceleration budget
-            L = math.hypot(x[i + 1] - x[i], y[i + 1] - y[i])
-            d = math.hypot(tx[i + 1] - tx[i], ty[i + 1] - ty[i])
-            beta = 0.0
-            if d > 0.0:
-                beta = min(TURN_SHARE_MAX, vmax * vmax * d / (L * amax))
-                cap[i] = min(vmax, math.sqrt(beta * L * amax / d) * _SLACK)
-            atan[i] = 2.0 * L * (1.0 - beta) * amax * _SLACK
-    for i in range(n):
+        blim[i] = lim * lim
         if i + 1 < n:
-            vlim[i] = min(vlim[i], cap[i])
-        if i > 0:
-            vlim[i] = min(vlim[i], cap[i - 1])
-    vlim[0] = v0
-    vlim[n - 1] = 0.0
-    out_v[0] = v0
+            L = math.hypot(x[i + 1] - x[i], y[i + 1] - y[i])
+            c = tx[i] * tx[i + 1] + ty[i] * ty[i + 1]
+            kk[i] = 2.0 * L * amax * _SLACK
+            qq[i] = max(8.0 * (1.0 - c), 0.0)
+    for i in range(n - 1):  # the friction circle caps both ends of a sharp interval
+        if qq[i] > 0.0:
+            cap = kk[i] / math.sqrt(qq[i])
+            blim[i] = min(blim[i], cap)
+            blim[i + 1] = min(blim[i + 1], cap)
+    b = np.empty(n)
+    b[0] = v0 * v0
+    blim[n - 1] = 0.0
     for i in range(n - 1):  # forward: accelerate as hard as the budget allows
-        out_v[i + 1] = min(vlim[i + 1], math.sqrt(out_v[i] * out_v[i] + atan[i]))
+        b[i + 1] = min(blim[i + 1], _up(b[i], kk[i], qq[i]))
     for i in range(n - 2, 0, -1):  # backward: brake in time for what follows
-        out_v[i] = min(out_v[i], math.sqrt(out_v[i + 1] * out_v[i + 1] + atan[i]))
+        b[i] = min(b[i], _up(b[i + 1], kk[i], qq[i]))
     out_v[0] = v0
+    for i in range(1, n):
+        out_v[i] = math.sqrt(b[i])
 
 
 @njit(cache=True)
@@ -339,11 +346,11 @@ class TrajectoryShaper:
             self._clear()
         else:
             # commit the samples more than ``horizon_m`` of path before the buffer's end;
-            # sample m (the first kept) then has its speed fixed, and m + 1 exists
+            # sample m (the first kept) then has its speed fixed
             seg = np.hypot(np.diff(x), np.diff(y))
             remaining = np.concatenate((np.cumsum(seg[::-1])[::-1], [0.0]))
             m = int(np.count_nonzero(remaining > self.horizon_m))
-            m = min(m, n - 2)
+            m = min(m, n - 3)  # so both tangents of the interval after m are final
             if m <= 0:
                 return []
             self._fixed = (float(v[m]), float(t[m]), float(tx[m]), float(ty[m]))
