@@ -10,8 +10,15 @@ Examples::
     uavchaos fly --connect tcp://127.0.0.1:5760 --preset 50m-0obs --mode mission \\
         --origin 47.3977,8.5456,488
 
-Exit codes: 0 flown, 1 the flight failed (mode taken over, link lost, command refused:
-one line on stderr), 2 bad input.
+Vehicle model: ``--model multicopter`` (default) plans with the acceleration and jerk
+limits, read after connecting from the autopilot (PX4 MPC_ACC_HOR, MPC_XY_VEL_MAX,
+MPC_JERK_AUTO; ArduPilot WPNAV_ACCEL, WPNAV_SPEED, PSC_JERK_XY) and capped by
+``--max-accel`` / ``--max-jerk`` / ``--speed`` (the stricter wins; ``--no-autopilot-limits``
+skips the read). The area is also a predictive fence (``--fence-margin``,
+``--fence-action``): see docs/mavlink.md.
+
+Exit codes: 0 flown, 1 the flight failed (mode taken over, link lost, command refused,
+the fence ended it: one line on stderr), 2 bad input.
 """
 
 from __future__ import annotations
@@ -54,6 +61,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     src.add_argument("--sensing-range", type=float, default=2.0, help="range_m (default 2)")
     src.add_argument("--target", type=float, default=0.9, help="coverage target")
     src.add_argument("--max-time", type=float, default=None, help="plan time limit t_s")
+    src.add_argument(
+        "--model",
+        choices=("unicycle", "multicopter"),
+        default="multicopter",
+        help="vehicle model of the plan (default multicopter: speed, acceleration, jerk)",
+    )
+    src.add_argument(
+        "--max-accel", type=float, default=3.0, help="max_accel_mps2 (default 3, PX4 MPC_ACC_HOR)"
+    )
+    src.add_argument(
+        "--max-jerk", type=float, default=4.0, help="max_jerk_mps3 (default 4, MPC_JERK_AUTO)"
+    )
     fl = p.add_argument_group("flight")
     fl.add_argument(
         "--mode",
@@ -65,7 +84,27 @@ def register(sub: argparse._SubParsersAction) -> None:
     fl.add_argument("--frame", choices=("local", "global"), default="local")
     fl.add_argument("--origin", help="plan origin LAT,LON,ALT_M (global frame, mission mode)")
     fl.add_argument("--end", choices=("land", "rtl", "none"), default="land")
-    fl.add_argument("--no-geofence", action="store_true", help="do not check setpoints")
+    fl.add_argument(
+        "--no-geofence", action="store_true", help="no fence: setpoints and positions unchecked"
+    )
+    fl.add_argument(
+        "--fence-margin",
+        type=float,
+        default=None,
+        help="fence_margin_m: the predicted stop must stay this far inside (default: half "
+        "the plan's 0.5 m edge offset; must be below it)",
+    )
+    fl.add_argument(
+        "--fence-action",
+        choices=("hold", "rtl", "land"),
+        default="hold",
+        help="after braking for a predicted or actual breach (default hold)",
+    )
+    fl.add_argument(
+        "--no-autopilot-limits",
+        action="store_true",
+        help="do not read the acceleration/speed/jerk limits from the autopilot",
+    )
     fl.add_argument("--link-timeout", type=float, default=3.0, help="seconds without heartbeat")
     fl.add_argument("--heartbeat-timeout", type=float, default=10.0)
     fl.add_argument("--signing-key", help="64 hex chars: MAVLink 2 signing (refuse unsigned)")
@@ -105,15 +144,22 @@ def _read_samples(path: Path) -> Iterator[Any]:
                                 "--samples", f"line {i + 1}: {exc.msg}"
                             ) from None
 
+    dyn_cols = ("vn_mps", "ve_mps", "an_mps2", "ae_mps2")
+
     def gen() -> Iterator[Any]:
         for i, row in rows():
             try:
-                yield Sample(
+                base = (
                     float(row["t_s"]),
                     float(row["north_m"]),
                     float(row["east_m"]),
                     float(row["down_m"]),
                 )
+                dyn = [row.get(k) for k in dyn_cols]
+                if all(v not in (None, "") for v in dyn):  # a multicopter plan's columns
+                    yield Sample(*base, *(float(v) for v in dyn))  # type: ignore[arg-type]
+                else:
+                    yield Sample(*base)
             except (KeyError, TypeError, ValueError):
                 raise InvalidInputError(
                     "--samples", f"record {i + 1} needs t_s, north_m, east_m, down_m"
@@ -122,34 +168,93 @@ def _read_samples(path: Path) -> Iterator[Any]:
     return gen()
 
 
-def _plan(args: argparse.Namespace) -> tuple[Iterator[Any], Any]:
-    """(samples iterator, environment or None)."""
+def _environment(args: argparse.Namespace) -> Any:
+    """The plan's environment (None for --samples)."""
     given = [x for x in (args.samples, args.preset, args.area) if x]
     if len(given) != 1:
         raise CLIError("give exactly one of --samples, --preset, --area")
     if args.samples:
-        return _read_samples(args.samples), None
+        return None
     from uavchaos.planning.environment import Environment, get_preset
-    from uavchaos.planning.planner import PlannerConfig, make_planner
-    from uavchaos.planning.types import Sensor, StopCondition, Vehicle
 
-    if args.preset:
-        env = get_preset(args.preset)
-    else:
-        from uavchaos.cli.plan import load_json as load
-
-        obs = load(args.obstacles, "--obstacles") if args.obstacles else None
-        env = Environment.from_geojson(load(args.area, "--area"), obs, None, name=args.area.stem)
     if args.target is None and args.max_time is None:
         raise CLIError("an endless plan needs --max-time or --target")
+    if args.preset:
+        return get_preset(args.preset)
+    from uavchaos.cli.plan import load_json as load
+
+    obs = load(args.obstacles, "--obstacles") if args.obstacles else None
+    return Environment.from_geojson(load(args.area, "--area"), obs, None, name=args.area.stem)
+
+
+def _vehicle(args: argparse.Namespace, limits: Any = None) -> Any:
+    """The plan's Vehicle: the request's limits, or the flown (stricter) ``limits``.
+
+    This is where the multicopter planner gets its limits: ``make_planner(env,
+    _vehicle(args, flown), ...)`` re-times the plan for them."""
+    from uavchaos.planning.types import Vehicle
+
+    speed = float(args.speed)
+    accel, jerk, vmax = float(args.max_accel), float(args.max_jerk), None
+    if limits is not None:
+        accel, jerk, vmax = limits.max_accel_mps2, limits.max_jerk_mps3, limits.max_speed_mps
+        if vmax is not None:
+            speed = min(speed, vmax)
+    return Vehicle(
+        speed_mps=speed,
+        altitude_m=args.altitude,
+        model=args.model,
+        max_accel_mps2=accel,
+        max_jerk_mps3=jerk,
+        max_speed_mps=vmax,
+    )
+
+
+def _samples(args: argparse.Namespace, env: Any, vehicle: Any) -> Iterator[Any]:
+    from uavchaos.planning.planner import PlannerConfig, make_planner
+    from uavchaos.planning.types import Sensor, StopCondition
+
     planner = make_planner(
         env,
-        Vehicle(speed_mps=args.speed, altitude_m=args.altitude),
+        vehicle,
         Sensor(range_m=args.sensing_range, model="footprint"),
         PlannerConfig(system=args.system, seed=args.seed),
         StopCondition(target_coverage=args.target, max_time_s=args.max_time),
     )
-    return planner.samples(), env
+    return planner.samples()
+
+
+def _check_limits(args: argparse.Namespace) -> None:
+    for flag, v in (
+        ("--max-accel", args.max_accel),
+        ("--max-jerk", args.max_jerk),
+        ("--speed", args.speed),
+    ):
+        if not (math.isfinite(v) and v > 0):
+            raise InvalidInputError(flag, f"must be a finite number > 0, got {v!r}")
+    if args.fence_margin is not None and not (
+        math.isfinite(args.fence_margin) and args.fence_margin >= 0
+    ):
+        raise InvalidInputError("--fence-margin", f"must be >= 0, got {args.fence_margin!r}")
+    _vehicle(args)  # the rest of the vehicle's checks, before connecting
+
+
+def _fence(args: argparse.Namespace, env: Any) -> Any:
+    if args.no_geofence or env is None:
+        return None
+    from uavchaos.mavlink.fence import Fence
+    from uavchaos.planning.planner import PlannerConfig
+
+    pc = PlannerConfig()
+    try:
+        return Fence.from_environment(
+            env,
+            args.fence_margin,
+            boundary_offset_m=pc.boundary_offset_m,
+            obstacle_clearance_m=pc.obstacle_clearance_m,
+        )
+    except InvalidInputError as exc:
+        raise InvalidInputError("--fence-margin", exc.reason) from None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -169,6 +274,7 @@ def run(args: argparse.Namespace) -> int:
             raise CLIError("--signing-key must be 64 hex characters (32 bytes)")
     if not (math.isfinite(args.link_timeout) and args.link_timeout > 0):
         raise CLIError("--link-timeout must be > 0")
+    _check_limits(args)
     if args.realtime:
         import os
 
@@ -176,32 +282,50 @@ def run(args: argparse.Namespace) -> int:
             os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(10))
         except (OSError, AttributeError) as exc:
             raise CLIError(f"--realtime: cannot use SCHED_RR ({exc})") from None
-    samples, env = _plan(args)
-    fence = None if (args.no_geofence or env is None) else env.contains
-    from uavchaos.runtime import freeze_long_lived_objects
-
-    freeze_long_lived_objects()  # no 30 ms full GC passes between setpoints
+    env = _environment(args)
+    file_samples = _read_samples(args.samples) if env is None else None  # opened now
+    fence = _fence(args, env)
+    geofence = None if (args.no_geofence or env is None) else env.contains
     if args.mode == "offboard":
-        cfg = FlightConfig(
+        cfg = FlightConfig(  # validated now; limits and fence filled in after connecting
             rate_hz=args.rate,
             frame=args.frame,
             origin=origin,
             end_action=args.end,
-            geofence=fence,
+            geofence=geofence,
             link_timeout_s=args.link_timeout,
+            fence=fence,
+            fence_action=args.fence_action,
+            max_accel_mps2=args.max_accel,
+            max_jerk_mps3=args.max_jerk,
         )
     try:
         if args.mode == "offboard":
-            summary = asyncio.run(_fly_offboard(args, samples, cfg, key))
+            summary = asyncio.run(_fly_offboard(args, env, cfg, key, file_samples))
         else:
-            summary = asyncio.run(_fly_mission(args, samples, origin, fence, key))
+            samples = file_samples or _samples(args, env, _vehicle(args))
+            from uavchaos.runtime import freeze_long_lived_objects
+
+            freeze_long_lived_objects()
+            summary = asyncio.run(_fly_mission(args, samples, origin, geofence, key))
     except MavlinkError as exc:
         sys.stderr.write(f"uavchaos fly: flight failed: {exc}\n")
         return 1
     if args.json:
         print(json.dumps(summary))
     else:
-        print(", ".join(f"{k}={v}" for k, v in summary.items()))
+        flat = {
+            k: (len(v) if isinstance(v, list) else v)
+            for k, v in summary.items()
+            if not isinstance(v, dict)
+        }
+        print(", ".join(f"{k}={v}" for k, v in flat.items()))
+    if str(summary.get("outcome", "")).startswith("fence"):
+        sys.stderr.write(
+            f"uavchaos fly: flight failed: the fence ended it ({summary['outcome']}, "
+            f"action {args.fence_action})\n"
+        )
+        return 1
     return 0
 
 
@@ -219,13 +343,28 @@ async def _progress(flight: Any, quiet: bool) -> None:
         await asyncio.sleep(1.0)
 
 
-async def _fly_offboard(args: argparse.Namespace, samples: Any, cfg: Any, key: Any) -> dict:
-    from uavchaos.mavlink import Drone, OffboardFlight
+async def _fly_offboard(
+    args: argparse.Namespace, env: Any, cfg: Any, key: Any, file_samples: Any = None
+) -> dict:
+    import dataclasses
+
+    from uavchaos.mavlink import Drone, OffboardFlight, flown_limits
 
     drone = await Drone.connect(
         args.connect, heartbeat_timeout_s=args.heartbeat_timeout, signing_key=key
     )
     try:
+        ap_limits = None if args.no_autopilot_limits else await drone.read_limits()
+        flown = flown_limits(args.max_accel, args.max_jerk, None, ap_limits)
+        vehicle = _vehicle(args, flown)
+        # planning set-up (numba, free space) off the event loop: the link stays served
+        samples = file_samples or await asyncio.to_thread(_samples, args, env, vehicle)
+        from uavchaos.runtime import freeze_long_lived_objects
+
+        freeze_long_lived_objects()  # no 30 ms full GC passes between setpoints
+        cfg = dataclasses.replace(
+            cfg, max_accel_mps2=flown.max_accel_mps2, max_jerk_mps3=flown.max_jerk_mps3
+        )
         flight = OffboardFlight(drone, samples, cfg)
         prog = asyncio.create_task(_progress(flight, args.quiet))
         try:
@@ -237,6 +376,7 @@ async def _fly_offboard(args: argparse.Namespace, samples: Any, cfg: Any, key: A
     finally:
         await drone.close()
     jit = sorted(report.interval_jitter_ms(cfg.rate_hz))
+    t0 = report.send_times_s[0] if report.send_times_s else 0.0
     return {
         "outcome": report.outcome,
         "autopilot": str(drone.flavour),
@@ -245,6 +385,19 @@ async def _fly_offboard(args: argparse.Namespace, samples: Any, cfg: Any, key: A
         "plan_t_s": round(report.reached_t_s, 2),
         "pauses": report.pauses,
         "jitter_p99_ms": round(jit[int(0.99 * (len(jit) - 1))], 2) if jit else None,
+        "model": vehicle.model,
+        "speed_mps": vehicle.speed_mps,
+        "max_accel_mps2": flown.max_accel_mps2,
+        "max_jerk_mps3": flown.max_jerk_mps3,
+        "max_speed_mps": flown.max_speed_mps,
+        "limits_from": "request" if ap_limits is None else "request+autopilot",
+        "limits": flown.as_dict(),
+        "feedforward": report.feedforward,
+        "fence_margin_m": None if cfg.fence is None else cfg.fence.margin_m,
+        "fence_action": cfg.fence_action,
+        "predictive_fence": report.predictive_fence,
+        "max_excursion_m": round(report.max_excursion_m, 3),
+        "fence_events": [{**e.as_dict(), "t_s": round(e.t_s - t0, 3)} for e in report.fence_events],
     }
 
 
