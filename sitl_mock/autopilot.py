@@ -68,14 +68,13 @@ ALL_SENSORS = (
 )
 
 # Reported (and, where noted, used) parameters with their defaults. Sources: PX4
-# src/modules/mc_pos_control/multicopter_position_control_params.c (MPC_XY_P, MPC_Z_P,
-# MPC_XY_VEL_MAX, MPC_TILTMAX_AIR, MPC_LAND_SPEED, MPC_Z_VEL_MAX_UP),
-# .../multicopter_position_control_gain_params.c / _limits_params.c (MPC_XY_VEL_P_ACC,
-# MPC_Z_VEL_P_ACC), .../multicopter_autonomous_params.c (MPC_ACC_HOR, MPC_ACC_HOR_MAX,
-# MPC_JERK_AUTO, MPC_JERK_MAX, MPC_XY_CRUISE), src/modules/navigator/geofence_params.c
-# (GF_*), commander_params.c (COM_*). ArduPilot: libraries/AC_AttitudeControl/
-# AC_PosControl.cpp (PSC_*), libraries/AC_WPNav/AC_WPNav.cpp (WPNAV_*), libraries/AC_Fence
-# (FENCE_*), ArduCopter/Parameters.cpp (ANGLE_MAX, LAND_SPEED, RTL_ALT, DISARM_DELAY).
+# src/modules/mc_pos_control/multicopter_*_params.c (gain: MPC_XY_P, MPC_XY_VEL_P_ACC,
+# MPC_Z_P, MPC_Z_VEL_P_ACC; limits: MPC_XY_VEL_MAX, MPC_TILTMAX_AIR; autonomous:
+# MPC_ACC_HOR, MPC_JERK_AUTO, MPC_XY_CRUISE; position mode: MPC_ACC_HOR_MAX, MPC_JERK_MAX),
+# src/modules/navigator/geofence_params.c (GF_*), src/modules/commander (COM_*).
+# ArduPilot: libraries/AC_AttitudeControl/AC_PosControl.cpp (PSC_*),
+# libraries/AC_WPNav/AC_WPNav.cpp (WPNAV_*), libraries/AC_Fence/AC_Fence.cpp (FENCE_*),
+# ArduCopter/Parameters.cpp (ANGLE_MAX, LAND_SPEED, RTL_ALT, DISARM_DELAY).
 # docs/mock.md lists them all.
 PX4_PARAMS = {
     "COM_OF_LOSS_T": 1.0,
