@@ -40,9 +40,13 @@ def test_predicted_stop_follows_the_velocity() -> None:
     assert not pred.breach
     # the same speed towards the east edge from 45 m: the stop (51 m) is outside
     assert FENCE.predict(30.0, 45.0, 0.0, 5.0, 3.0, 4.0).breach
-    # within the margin of the edge: a breach even at rest
-    assert FENCE.predict(30.0, 49.9, 0.0, 0.0, 3.0, 4.0).breach
-    assert not FENCE.predict(30.0, 49.5, 0.0, 0.0, 3.0, 4.0).breach
+    # 1 m/s east: stops 0.54 m on; from 49.3 m that leaves the 0.25 m margin
+    assert FENCE.predict(30.0, 49.3, 0.0, 1.0, 3.0, 4.0).breach
+    assert not FENCE.predict(30.0, 49.0, 0.0, 1.0, 3.0, 4.0).breach
+    # inside the margin strip (a plan starting on the edge): only leaving the fence counts
+    assert not FENCE.predict(30.0, 49.9, 0.0, 0.0, 3.0, 4.0).breach
+    assert not FENCE.predict(30.0, 49.9, 0.0, -1.0, 3.0, 4.0).breach  # moving inwards
+    assert FENCE.predict(30.0, 49.9, 0.0, 1.0, 3.0, 4.0).breach  # moving out
     # the stop is inside, but the way there crosses the obstacle (north through it)
     through = FENCE.predict(8.0, 25.0, 12.0, 0.0, 4.0, None)  # 18 m
     assert 20.0 < through.stop_north_m < 39.0 and through.breach
@@ -101,6 +105,8 @@ def test_property_prediction_agrees_with_the_geometry(
     stop_exc = FENCE.excursion_m(pred.stop_north_m, pred.stop_east_m)
     if stop_exc > 0.0:  # a stop outside the raw fence is always a predicted breach
         assert pred.breach
-    if not pred.breach:  # no breach: the stop keeps the margin from every edge
-        stop = Point(pred.stop_east_m, pred.stop_north_m)
-        assert free.covers(stop) and free.boundary.distance(stop) >= 0.25 - 1e-6
+    stop = Point(pred.stop_east_m, pred.stop_north_m)
+    if not pred.breach:  # no breach: the stop is inside the fence ...
+        assert free.covers(stop)
+        if FENCE.inside_margin(north_m, east_m):  # ... and keeps the margin when it had it
+            assert free.boundary.distance(stop) >= 0.25 - 1e-6

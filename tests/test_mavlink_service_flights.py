@@ -64,6 +64,11 @@ def test_fly_a_mission_and_end_another_from_the_service(tmp_path) -> None:
             assert done["coverage"] > 0.05
             assert done["setpoints_sent"] > 20 and done["setpoints_blocked"] == 0
             assert abs(done["position"]["lat_deg"] - px4.origin.lat_deg) < 1e-3
+            # limits: the mission's (3 m/s^2) and the autopilot's MPC_ACC_HOR, the stricter
+            assert done["limits"]["max_accel_mps2"] == min(3.0, px4.params["MPC_ACC_HOR"])
+            assert done["limits"]["autopilot"]["max_speed_mps"] == px4.params["MPC_XY_VEL_MAX"]
+            assert done["outcome"] == "completed" and done["fence_margin_m"] == 0.25
+            assert done["max_excursion_m"] == 0.0 and done["fence_events"] == []
             ended = _poll(c, url2, lambda f: f["status"] != "flying")
             assert ended["status"] == "cancelled", ended
             listed = c.get(f"/v1/missions/{m1['id']}/flights").json()["items"]
@@ -91,6 +96,14 @@ def test_flight_input_errors(tmp_path) -> None:
             ).status_code
             == 404
         )
+        for bad, field in (
+            ({"fence_margin_m": 2.0}, "fence_margin_m"),  # not below the 0.5 m edge offset
+            ({"max_accel_mps2": 0}, "max_accel_mps2"),
+            ({"max_jerk_mps3": -1}, "max_jerk_mps3"),
+            ({"fence_action": "crash"}, "fence_action"),
+        ):
+            r = c.post(base, json={"connection": "udpin://127.0.0.1:1", **bad})
+            assert r.status_code == 422 and field in r.text, (bad, r.text)
         patrol = create(c, small_mission(stop={"patrol": True}))
         r = c.post(f"/v1/missions/{patrol['id']}/flights", json={"connection": "udp://:1"})
         assert r.status_code == 422 and "endless" in r.text

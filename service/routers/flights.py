@@ -52,6 +52,21 @@ class FlightCreate(BaseModel):
     link_timeout_s: Annotated[float, Field(gt=0.0, le=60.0)] = 3.0
     heartbeat_timeout_s: Annotated[float, Field(gt=0.0, le=120.0)] = 15.0
     velocity_feedforward: bool = False
+    max_accel_mps2: Annotated[float, Field(gt=0.0, le=100.0, allow_inf_nan=False)] | None = Field(
+        None, description="requested horizontal acceleration limit; default: the mission's"
+    )
+    max_jerk_mps3: Annotated[float, Field(gt=0.0, le=1000.0, allow_inf_nan=False)] | None = Field(
+        None, description="requested jerk limit; default: the mission's"
+    )
+    autopilot_limits: bool = Field(
+        True,
+        description="read MPC_ACC_HOR/MPC_XY_VEL_MAX/MPC_JERK_AUTO (PX4) or "
+        "WPNAV_ACCEL/WPNAV_SPEED/PSC_JERK_XY (ArduPilot); the stricter limit is flown",
+    )
+    fence_margin_m: Annotated[float, Field(ge=0.0, le=1000.0, allow_inf_nan=False)] | None = Field(
+        None, description="default: half the plan's edge offset; must be below it"
+    )
+    fence_action: Literal["hold", "rtl", "land"] = "hold"
     signing_key_hex: Annotated[str, Field(pattern="^[0-9a-fA-F]{64}$")] | None = Field(
         None,
         description="MAVLink 2 signing key (default: UAVCHAOS_MAVLINK_SIGNING_KEY_HEX)",
@@ -73,6 +88,17 @@ class FlightEventOut(BaseModel):
     detail: str
 
 
+class FenceEventOut(BaseModel):
+    t_s: float = Field(description="seconds since the flight started")
+    kind: Literal["predicted", "breach", "setpoint_blocked"]
+    north_m: float
+    east_m: float
+    excursion_m: float | None
+    stop_north_m: float | None = None
+    stop_east_m: float | None = None
+    speed_mps: float | None = None
+
+
 class FlightOut(BaseModel):
     id: str
     mission_id: str
@@ -90,6 +116,15 @@ class FlightOut(BaseModel):
     setpoints_blocked: int
     error: str | None
     events: list[FlightEventOut]
+    outcome: str = Field("running", description="completed, cancelled, fence_breach_predicted...")
+    fence_action: str = "hold"
+    fence_margin_m: float | None = None
+    predictive_fence: bool = False
+    max_excursion_m: float = Field(0.0, description="largest reported excursion outside")
+    fence_events: list[FenceEventOut] = Field(default_factory=list)
+    limits: dict[str, Any] | None = Field(
+        None, description="flown limits (the stricter), with the requested and autopilot's"
+    )
 
 
 class FlightList(BaseModel):
@@ -154,6 +189,7 @@ class Flight:
         planner: Any,
         default_signing_key_hex: str | None = None,
         store: Any = None,
+        fence: Any = None,
     ) -> None:
         from uavchaos.planning.coverage import CoverageGrid
 
@@ -177,6 +213,8 @@ class Flight:
         self.task: asyncio.Task[None] | None = None
         self._cancelled = False
         self._samples: ThreadedSamples | None = None
+        self.fence = fence
+        self.limits: Any = None  # FlownLimits once read
 
     def origin(self) -> Any:
         from uavchaos.mavlink.geo import GeoOrigin
@@ -194,6 +232,16 @@ class Flight:
                 heartbeat_timeout_s=body.heartbeat_timeout_s,
                 signing_key=self.signing_key,
             )
+            from uavchaos.mavlink import FlightEvent, flown_limits
+
+            ap_limits = await self.drone.read_limits() if body.autopilot_limits else None
+            veh = self.inputs.vehicle
+            self.limits = flown_limits(
+                body.max_accel_mps2 or float(veh.max_accel_mps2),
+                body.max_jerk_mps3 or veh.max_jerk_mps3,
+                veh.max_speed_mps,
+                ap_limits,
+            )
             cfg = FlightConfig(
                 rate_hz=body.rate_hz,
                 frame=body.frame,
@@ -202,11 +250,26 @@ class Flight:
                 geofence=self.inputs.env.contains,
                 link_timeout_s=body.link_timeout_s,
                 velocity_feedforward=body.velocity_feedforward,
+                fence=self.fence,
+                fence_action=body.fence_action,
+                max_accel_mps2=self.limits.max_accel_mps2,
+                max_jerk_mps3=self.limits.max_jerk_mps3,
             )
             samples = ThreadedSamples(self.planner)
             self._samples = samples
             await samples.ready()
             self.flight = OffboardFlight(self.drone, samples, cfg)
+            vmax = self.limits.max_speed_mps
+            if vmax is not None and vmax < float(veh.speed_mps):
+                # the plan is fixed: it is flown as it is, the autopilot caps the speed
+                self.flight.report.events.append(
+                    FlightEvent(
+                        time.monotonic(),
+                        "speed_limit",
+                        f"the autopilot's speed limit {vmax:g} m/s is below the mission's "
+                        f"{float(veh.speed_mps):g} m/s: the vehicle will lag the plan",
+                    )
+                )
             if self._cancelled:
                 self.flight.cancel()
             self.status = "flying"
@@ -216,7 +279,11 @@ class Flight:
                 report = await self.flight.run()
             finally:
                 saver.cancel()
-            self.status = "cancelled" if report.outcome == "cancelled" else "completed"
+            if report.outcome.startswith("fence"):
+                self.status = "failed"
+                self.error = f"the fence ended the flight: {report.outcome} ({body.fence_action})"
+            else:
+                self.status = "cancelled" if report.outcome == "cancelled" else "completed"
         except asyncio.CancelledError:
             self.status = "cancelled"
             raise
@@ -290,6 +357,13 @@ class Flight:
                 FlightEventOut(t_s=round(e.t_s - self.t0, 3), kind=e.kind, detail=e.detail)
                 for e in self.flight.report.events[-30:]
             ]
+        rep = self.flight.report if self.flight is not None else None
+        fence_events = []
+        if rep is not None:
+            fence_events = [
+                FenceEventOut(**{**e.as_dict(), "t_s": round(e.t_s - self.t0, 3)})
+                for e in rep.fence_events[-100:]
+            ]
         return FlightOut(
             id=self.id,
             mission_id=self.mission_id,
@@ -307,6 +381,13 @@ class Flight:
             setpoints_blocked=int(st.get("setpoints_blocked", 0)),
             error=self.error,
             events=events,
+            outcome=rep.outcome if rep is not None else "running",
+            fence_action=self.body.fence_action,
+            fence_margin_m=None if self.fence is None else self.fence.margin_m,
+            predictive_fence=bool(rep.predictive_fence) if rep is not None else False,
+            max_excursion_m=float(rep.max_excursion_m) if rep is not None else 0.0,
+            fence_events=fence_events,
+            limits=None if self.limits is None else self.limits.as_dict(),
         )
 
 
@@ -361,9 +442,18 @@ async def create_flight(
         from service.errors import LimitExceeded
 
         raise LimitExceeded(429, "", f"{MAX_FLIGHTS} flights are active")
+    from uavchaos.mavlink.fence import Fence
+
+    # 422 naming fence_margin_m when the margin is not below the plan's edge offset
+    fence = Fence.from_environment(
+        inputs.env,
+        body.fence_margin_m,
+        boundary_offset_m=inputs.config.boundary_offset_m,
+        obstacle_clearance_m=inputs.config.obstacle_clearance_m,
+    )
     planner = await run_in_threadpool(registry.factory, inputs)
     store = request.app.state.store
-    flight = Flight(row.id, body, inputs, planner, settings.mavlink_signing_key_hex, store)
+    flight = Flight(row.id, body, inputs, planner, settings.mavlink_signing_key_hex, store, fence)
     finished = [k for k, f in flights.items() if f.status not in ("connecting", "flying")]
     for k in finished[: max(0, len(finished) - MAX_FINISHED_IN_MEMORY + 1)]:
         del flights[k]  # their last state is in the database

@@ -8,7 +8,8 @@ A :class:`Fence` is the survey area and its obstacles in the plan's local NED fr
   or inside an obstacle); 0 inside.
 - :meth:`Fence.predict`: where the vehicle would stop if it braked now, and whether that
   stop - or the straight segment to it - leaves the fence region shrunk by ``margin_m``
-  (the area eroded by it, the obstacles inflated by it). The stopping point is
+  (the area eroded by it, the obstacles inflated by it; from inside that margin strip,
+  leaving the fence itself). The stopping point is
   ``p + stopping_distance_m(|v|, a, j) * v / |v|`` (horizontal), with
   :func:`uavchaos.planning.dynamics.stopping_distance_m`, the function the multicopter
   planner keeps inside its free region, so planner and fence agree on "can stop in time".
@@ -58,6 +59,7 @@ class Fence:
     margin_m: float = 0.0
     _obstacles_union: Any = field(default=None, repr=False, compare=False)
     _inner: Any = field(default=None, repr=False, compare=False)
+    _free: Any = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         m = float(self.margin_m)
@@ -69,6 +71,7 @@ class Fence:
         obs = tuple(self.obstacles)
         object.__setattr__(self, "obstacles", obs)
         union = unary_union(obs) if obs else None
+        free: Any = self.area.difference(union) if union is not None else self.area
         inner: Any = self.area.buffer(-m, join_style="mitre") if m > 0 else self.area
         if union is not None:
             grown = union.buffer(m, join_style="mitre", mitre_limit=2.0) if m > 0 else union
@@ -81,6 +84,8 @@ class Fence:
         if union is not None:
             shapely.prepare(union)
         shapely.prepare(inner)
+        shapely.prepare(free)
+        object.__setattr__(self, "_free", free)
         object.__setattr__(self, "_obstacles_union", union)
         object.__setattr__(self, "_inner", inner)
 
@@ -150,13 +155,20 @@ class Fence:
         max_accel_mps2: float,
         max_jerk_mps3: float | None = None,
     ) -> StopPrediction:
-        """The straight-line stop from this horizontal state and whether it breaches."""
+        """The straight-line stop from this horizontal state and whether it breaches.
+
+        From inside the shrunk region, a breach is a stop (or way there) leaving it. From
+        inside the margin strip itself (a plan may start on the area's edge; a tracking
+        error may carry the vehicle into the strip) the margin is already used up, so
+        only leaving the fence itself counts; outside the fence it is always a breach."""
         speed = math.hypot(vn_mps, ve_mps)
         if not all(math.isfinite(v) for v in (north_m, east_m, speed)):
             return StopPrediction(north_m, east_m, math.inf, True)
         dist = stopping_distance_m(speed, max_accel_mps2, max_jerk_mps3)
+        region = self._inner if self.inside_margin(north_m, east_m) else self._free
         if speed < 1e-6 or dist < 1e-9:
-            return StopPrediction(north_m, east_m, 0.0, not self.inside_margin(north_m, east_m))
+            inside = bool(shapely.intersects_xy(region, east_m, north_m))
+            return StopPrediction(north_m, east_m, 0.0, not inside)
         sn, se = north_m + dist * vn_mps / speed, east_m + dist * ve_mps / speed
         seg = LineString([(east_m, north_m), (se, sn)])
-        return StopPrediction(sn, se, dist, not bool(self._inner.covers(seg)))
+        return StopPrediction(sn, se, dist, not bool(region.covers(seg)))
