@@ -276,7 +276,14 @@ def build_inputs(req: MissionCreate, seed: int) -> MissionInputs:
     except InvalidInputError as exc:
         raise _index_obstacle_error(exc, offset) from None
 
-    vehicle = Vehicle(req.vehicle.speed_mps, req.vehicle.altitude_m)
+    vehicle = Vehicle(
+        req.vehicle.speed_mps,
+        req.vehicle.altitude_m,
+        model=req.vehicle.model,
+        max_accel_mps2=req.vehicle.max_accel_mps2,
+        max_jerk_mps3=req.vehicle.max_jerk_mps3,
+        max_speed_mps=req.vehicle.max_speed_mps,
+    )
     sensor = Sensor(req.sensor.range_m, req.sensor.model, req.sensor.cell_m)
     stop = StopCondition(
         target_coverage=req.stop.target_coverage,

@@ -87,11 +87,14 @@ def clone_planner(template: Any) -> Any:
 # -- encoding ---------------------------------------------------------------------------
 _FMT_LOCAL = '{"seq":%d,"t_s":%r,"north_m":%r,"east_m":%r,"down_m":%r}'
 _FMT_GEO = '{"seq":%d,"t_s":%r,"north_m":%r,"east_m":%r,"down_m":%r,"lat":%r,"lon":%r,"alt_m":%r}'
+_FMT_DYN = ',"vn_mps":%r,"ve_mps":%r,"an_mps2":%r,"ae_mps2":%r}'
 
 
 def encode_waypoints(block: SampleBlock, start_seq: int, origin: Origin | None) -> list[str]:
     """One JSON object (text) per sample: ``seq``, ``t_s``, NED metres and, with an
-    origin, ``lat``/``lon``/``alt_m``. Floats are written with ``repr`` (lossless)."""
+    origin, ``lat``/``lon``/``alt_m``; multicopter plans add ``vn_mps``, ``ve_mps`` (the
+    velocity at the sample) and ``an_mps2``, ``ae_mps2`` (the acceleration of the
+    interval that starts there). Floats are written with ``repr`` (lossless)."""
     cols = [block.t_s, block.north_m, block.east_m, block.down_m]
     if origin is not None:
         lat, lon, alt = origin.to_geodetic(block.north_m, block.east_m, block.down_m)
@@ -99,6 +102,9 @@ def encode_waypoints(block: SampleBlock, start_seq: int, origin: Origin | None) 
         fmt = _FMT_GEO
     else:
         fmt = _FMT_LOCAL
+    if block.has_dynamics:
+        cols += [block.vn_mps, block.ve_mps, block.an_mps2, block.ae_mps2]
+        fmt = fmt[:-1] + _FMT_DYN
     lists = [np.asarray(c, dtype=np.float64).tolist() for c in cols]
     for c in lists:
         if not all(map(math.isfinite, c)):

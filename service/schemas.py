@@ -106,9 +106,24 @@ class SensorSpec(BaseModel):
 
 
 class VehicleSpec(BaseModel):
+    """The vehicle. Missions fly the multicopter model unless they ask for the thesis'
+    unicycle: every waypoint then carries velocity and acceleration (docs/flight.md)."""
+
     model_config = _strict
     speed_mps: Annotated[float, Field(gt=0, le=200, allow_inf_nan=False)] = 1.0
     altitude_m: Annotated[float, Field(ge=-1000, le=10_000, allow_inf_nan=False)] = 10.0
+    model: Literal["unicycle", "multicopter"] = Field(
+        "multicopter", description="multicopter (default: trackable) or the thesis' unicycle"
+    )
+    max_accel_mps2: Annotated[float, Field(gt=0, le=100, allow_inf_nan=False)] = Field(
+        3.0, description="horizontal acceleration limit (PX4 MPC_ACC_HOR, 3 m/s^2)"
+    )
+    max_jerk_mps3: Annotated[float, Field(gt=0, le=1000, allow_inf_nan=False)] | None = Field(
+        4.0, description="jerk limit in the braking distance (PX4 MPC_JERK_AUTO); null: none"
+    )
+    max_speed_mps: Annotated[float, Field(gt=0, le=200, allow_inf_nan=False)] | None = Field(
+        None, description="the vehicle's top speed (e.g. MPC_XY_VEL_MAX); speed_mps <= it"
+    )
 
 
 class PlannerSpec(BaseModel):

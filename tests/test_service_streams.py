@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -24,6 +25,7 @@ from tests._service_fixtures import (
 from uavchaos.planning.coverage import coverage_curve
 
 KEYS = {"seq", "t_s", "north_m", "east_m", "down_m"}
+DYN = {"vn_mps", "ve_mps", "an_mps2", "ae_mps2"}
 
 
 def _sse_events(text: str) -> list[dict[str, str]]:
@@ -42,11 +44,17 @@ def test_ndjson_default_and_fields(tmp_path):
         m = create(c, small_mission(origin=ORIGIN))
         wps = ndjson(c, m["id"], limit=50)
         assert [w["seq"] for w in wps] == list(range(50))
-        assert set(wps[0]) == KEYS | {"lat", "lon", "alt_m"}
+        assert set(wps[0]) == KEYS | {"lat", "lon", "alt_m"} | DYN
         assert all(w["down_m"] == -15.0 for w in wps)
         assert np.all(np.diff([w["t_s"] for w in wps]) > 0)
+        # the default multicopter starts at rest and keeps within its limits
+        assert wps[0]["vn_mps"] == wps[0]["ve_mps"] == 0.0
+        assert max(math.hypot(w["vn_mps"], w["ve_mps"]) for w in wps) <= 2.0 + 1e-9
+        assert max(math.hypot(w["an_mps2"], w["ae_mps2"]) for w in wps) <= 3.0 + 1e-9
         local = create(c, small_mission())
-        assert set(ndjson(c, local["id"], limit=3)[0]) == KEYS
+        assert set(ndjson(c, local["id"], limit=3)[0]) == KEYS | DYN
+        thesis = create(c, small_mission(vehicle={"speed_mps": 2.0, "model": "unicycle"}))
+        assert set(ndjson(c, thesis["id"], limit=3)[0]) == KEYS
 
 
 def test_finite_stream_ends_with_plan(tmp_path):

@@ -456,8 +456,8 @@ class Planner:
         return copy_
 
     def _generate(self) -> Iterator[SampleBlock]:
-        every = self.checkpoint_every_samples
         while not self._stopped():
+            every = self.checkpoint_every_samples  # read each time: set after start
             if (
                 every
                 and self.checkpoint_sink is not None
