@@ -49,7 +49,9 @@ def check_trackable(res, vehicle: Vehicle, free_geometry) -> None:
     # braking envelope: the straight stopping segment along the velocity stays free
     grown = free_geometry.buffer(1e-6)
     for i in np.flatnonzero(v > 1e-9):
-        d = stopping_distance_m(v[i], vehicle.max_accel_mps2, vehicle.max_jerk_mps3)
+        d = stopping_distance_m(
+            v[i], vehicle.max_accel_mps2, vehicle.max_jerk_mps3, vehicle.brake_delay_s
+        )
         ux, uy = res.ve_mps[i] / v[i], res.vn_mps[i] / v[i]
         seg = LineString(
             [(res.east_m[i], res.north_m[i]), (res.east_m[i] + d * ux, res.north_m[i] + d * uy)]
@@ -69,6 +71,9 @@ def test_stopping_distance_matches_the_reference_numbers():
     for v in (0.0, 0.3, 4.0, 15.0):
         d = stopping_distance_m(v, 2.0, 5.0)
         assert max_speed_for_distance(d, 2.0, 5.0) == pytest.approx(v, abs=1e-9)
+        d = stopping_distance_m(v, 2.0, None, 0.2)
+        assert d == pytest.approx(v * v / 4.0 + 0.2 * v)
+        assert max_speed_for_distance(d, 2.0, None, 0.2) == pytest.approx(v, abs=1e-9)
 
 
 star_polygon = st.builds(
@@ -221,6 +226,7 @@ def test_a_multicopter_patrol_is_lazy_and_endless():
         ({"max_jerk_mps3": 0.0}, "vehicle.max_jerk_mps3"),
         ({"speed_mps": 15.0, "max_speed_mps": 12.0}, "vehicle.speed_mps"),
         ({"model": "helicopter"}, "vehicle.model"),
+        ({"brake_delay_s": -0.1}, "vehicle.brake_delay_s"),
     ],
 )
 def test_limits_that_cannot_be_flown_name_the_field(kwargs, field):

@@ -24,9 +24,11 @@ written on the sampled path itself so that every bound holds exactly between sam
   ``|v' T' - v T| (v + v') <= 2 l a``. A sharp corner (large angle between T and T')
   therefore forces a low speed on both sides, a reflection becomes a braked turn;
 * **braking envelope**: at every sample the straight stopping segment along ``V_i``, of
-  length :func:`~uavchaos.planning.dynamics.stopping_distance_m` (v^2/2a + v a/2j), lies
-  in the free region, so the vehicle can always stop without leaving it; the on-vehicle
-  geofence in :mod:`uavchaos.mavlink.fence` predicts with the same function.
+  length :func:`~uavchaos.planning.dynamics.stopping_distance_m` (v delay + v^2/2a +
+  v a/2j), lies in the free region, so the vehicle can always stop without leaving it;
+  the on-vehicle geofence in :mod:`uavchaos.mavlink.fence` predicts with the same
+  function without the delay term, which leaves ``v * brake_delay_s`` of slack for a
+  vehicle that tracks a little late.
 
 The stream stays lazy: samples are committed once the buffered path beyond them is
 longer than a braking horizon, with a terminal stop at the end of the buffer; committed
@@ -112,6 +114,7 @@ def profile_kernel(
     vmax,
     amax,
     jmax,
+    delay,
     edges,
     bstart,
     bidx,
@@ -136,7 +139,7 @@ def profile_kernel(
     blim = np.empty(n)
     kk = np.empty(n)
     qq = np.empty(n)
-    reach = stopping_distance_kernel(vmax, amax, jmax) + 1.0
+    reach = stopping_distance_kernel(vmax, amax, jmax, delay) + 1.0
     for i in range(n):
         lim = 0.0 if reverse[i] else vmax
         if lim > 0.0:  # braking envelope along the tangent
@@ -146,7 +149,7 @@ def profile_kernel(
             )  # fmt: skip
             if k >= 0:
                 room = t * reach * (1.0 - 1e-9) - 1e-9
-                lim = min(lim, _speed_for_distance(room, amax, jmax))
+                lim = min(lim, _speed_for_distance(room, amax, jmax, delay))
         blim[i] = lim * lim
         if i + 1 < n:
             L = math.hypot(x[i + 1] - x[i], y[i + 1] - y[i])
@@ -207,7 +210,9 @@ def check_brakeable(free_space: FreeSpace, vehicle: Vehicle) -> None:
     rectangle), the vehicle could never reach that speed and still stop inside. Tighter
     places (corridors, gaps between obstacles) are handled by the speed profile, which
     slows down there."""
-    need = stopping_distance_m(vehicle.speed_mps, vehicle.max_accel_mps2, vehicle.max_jerk_mps3)
+    need = stopping_distance_m(
+        vehicle.speed_mps, vehicle.max_accel_mps2, vehicle.max_jerk_mps3, vehicle.brake_delay_s
+    )
     rect = free_space.geometry.minimum_rotated_rectangle
     xy = np.asarray(rect.exterior.coords)
     span = float(np.hypot(*np.diff(xy[:3], axis=0).T).max()) if len(xy) >= 3 else 0.0
@@ -239,7 +244,8 @@ class TrajectoryShaper:
         self.vmax = float(vehicle.speed_mps)
         self.amax = float(vehicle.max_accel_mps2)
         self.jmax = -1.0 if vehicle.max_jerk_mps3 is None else float(vehicle.max_jerk_mps3)
-        brake = float(stopping_distance_kernel(self.vmax, self.amax, self.jmax))
+        self.delay = float(vehicle.brake_delay_s)
+        brake = float(stopping_distance_kernel(self.vmax, self.amax, self.jmax, self.delay))
         #: committed samples are at least this far (path length) from the buffer's end
         self.horizon_m = float(horizon_m) if horizon_m is not None else 2.0 * brake + 5.0
         self.commit_m = max(self.horizon_m, 20.0)
@@ -333,8 +339,9 @@ class TrajectoryShaper:
             v0, t0 = 0.0, 0.0
         v = np.empty(n)
         profile_kernel(
-            x, y, tx, ty, rev, v0, self.vmax, self.amax, self.jmax, *self.free_space.arrays, v
-        )
+            x, y, tx, ty, rev, v0, self.vmax, self.amax, self.jmax, self.delay,
+            *self.free_space.arrays, v,
+        )  # fmt: skip
         t = np.empty(n)
         vx = np.empty(n)
         vy = np.empty(n)

@@ -114,6 +114,10 @@ class Vehicle:
     max_accel_mps2: float = PX4_MPC_ACC_HOR_MPS2
     max_jerk_mps3: float | None = PX4_MPC_JERK_AUTO_MPS3
     max_speed_mps: float | None = None
+    #: the plan keeps ``speed * brake_delay_s`` more room than the on-vehicle fence
+    #: predicts (setpoint period, link latency, tracking lag), so a vehicle that tracks
+    #: a little late does not trip the fence on a nominal plan
+    brake_delay_s: float = 0.2
 
     def __post_init__(self) -> None:
         _positive("vehicle.speed_mps", self.speed_mps)
@@ -126,6 +130,9 @@ class Vehicle:
         _positive("vehicle.max_accel_mps2", self.max_accel_mps2)
         if self.max_jerk_mps3 is not None:
             _positive("vehicle.max_jerk_mps3", self.max_jerk_mps3)
+        d = float(self.brake_delay_s)
+        if not (math.isfinite(d) and 0.0 <= d <= 10.0):
+            raise InvalidInputError("vehicle.brake_delay_s", "must be in 0..10 s")
         if self.max_speed_mps is not None:
             _positive("vehicle.max_speed_mps", self.max_speed_mps)
             if float(self.speed_mps) > float(self.max_speed_mps) + 1e-12:
