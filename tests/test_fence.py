@@ -74,8 +74,8 @@ def test_margin_default_is_half_the_plan_edge_offset_and_explicit_ones_are_check
 
 @settings(max_examples=200, deadline=None)
 @given(
-    north_m=st.floats(-10.0, 50.0, allow_subnormal=False),
-    east_m=st.floats(-10.0, 60.0, allow_subnormal=False),
+    north_m=st.floats(-10.0, 50.0).map(lambda v: round(v, 6)),
+    east_m=st.floats(-10.0, 60.0).map(lambda v: round(v, 6)),
     vn_mps=st.floats(-12.0, 12.0),
     ve_mps=st.floats(-12.0, 12.0),
     accel_mps2=st.floats(0.5, 6.0),

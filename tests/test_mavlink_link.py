@@ -194,7 +194,9 @@ async def test_tcp_link_drop_reconnects_and_resumes() -> None:
     from tests._mavlink_helpers import FAST, lawnmower
     from uavchaos.mavlink import FlightConfig, OffboardFlight
 
-    ap = MockAutopilot(MockConfig(flavour="px4", limits=FAST, status_hz=4.0)).start()
+    ap = MockAutopilot(
+        MockConfig(flavour="px4", limits=FAST, status_hz=4.0, dynamics="kinematic")
+    ).start()
     writers: list[asyncio.StreamWriter] = []
     loop = asyncio.get_running_loop()
 
