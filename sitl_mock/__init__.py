@@ -11,21 +11,12 @@ Command line: ``python -m sitl_mock --flavour px4 --sysid 1 --origin LAT,LON,ALT
 The vehicle flies a PX4 / ArduPilot position-velocity cascade whose gains are the
 parameters (``MockConfig.params`` / ``--param NAME=VALUE`` / PARAM_SET);
 ``MockConfig(dynamics="kinematic")`` / ``--dynamics kinematic`` selects the older
-kinematic follower. See docs/mock.md.
+kinematic follower. Flavour differences are data (:mod:`sitl_mock.profiles`); the mock
+imports nothing from ``uavchaos``. See docs/mock.md.
 """
 
-from sitl_mock.autopilot import (
-    ARDUPILOT_PARAMS,
-    PX4_PARAMS,
-    Event,
-    FaultConfig,
-    MockAutopilot,
-    MockConfig,
-    Received,
-    Setpoint,
-    cascade_gains,
-    default_params,
-)
+from sitl_mock.autopilot import FaultConfig, MockAutopilot, MockConfig
+from sitl_mock.geo import DEFAULT_ORIGIN, GeoOrigin
 from sitl_mock.model import (
     CascadeGains,
     CascadeModel,
@@ -34,16 +25,37 @@ from sitl_mock.model import (
     VehicleModel,
     make_model,
 )
+from sitl_mock.profiles import (
+    ARDUPILOT,
+    ARDUPILOT_PARAMS,
+    PROFILES,
+    PX4,
+    PX4_PARAMS,
+    Flavour,
+    FlavourProfile,
+    cascade_gains,
+    default_params,
+    profile_of,
+)
+from sitl_mock.records import Event, MissionItem, Received, Setpoint
 from sitl_mock.runner import MockRunner
 
 __all__ = [
+    "ARDUPILOT",
     "ARDUPILOT_PARAMS",
+    "DEFAULT_ORIGIN",
+    "PROFILES",
+    "PX4",
     "PX4_PARAMS",
     "CascadeGains",
     "CascadeModel",
     "Event",
     "FaultConfig",
+    "Flavour",
+    "FlavourProfile",
+    "GeoOrigin",
     "KinematicModel",
+    "MissionItem",
     "MockAutopilot",
     "MockConfig",
     "MockRunner",
@@ -54,4 +66,5 @@ __all__ = [
     "cascade_gains",
     "default_params",
     "make_model",
+    "profile_of",
 ]

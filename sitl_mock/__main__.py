@@ -16,10 +16,17 @@ import threading
 from collections.abc import Sequence
 
 from sitl_mock.autopilot import FaultConfig, MockAutopilot, MockConfig
+from sitl_mock.geo import parse_origin
 from sitl_mock.model import DYNAMICS, VehicleLimits
+from sitl_mock.profiles import PROFILES
 from sitl_mock.runner import MockRunner
-from uavchaos.errors import InvalidInputError
-from uavchaos.mavlink.geo import parse_origin
+
+
+class InvalidInputError(ValueError):
+    """A flag value is unusable: ``field`` names it, ``reason`` says why."""
+
+    def __init__(self, field: str, reason: str) -> None:
+        super().__init__(f"{field}: {reason}")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -61,7 +68,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(
         prog="python -m sitl_mock", description="Mock PX4/ArduPilot autopilot (MAVLink 2 over UDP)"
     )
-    p.add_argument("--flavour", choices=["px4", "ardupilot"], default="px4")
+    p.add_argument("--flavour", choices=[str(f) for f in PROFILES], default="px4")
     p.add_argument("--sysid", type=int, default=1, help="system id of the first vehicle")
     p.add_argument(
         "--count", type=int, default=1, help="vehicles (sysid, sysid+1, ...; port, port+1, ...)"
@@ -157,7 +164,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise InvalidInputError(
                 "faults", "loss in 0..100 %, latency >= 0, rates, max-speed, max-accel > 0"
             )
-    except (InvalidInputError, ValueError) as exc:
+    except ValueError as exc:
         sys.stderr.write(f"sitl_mock: error: {exc}\n")
         return 2
     aps = []

@@ -6,6 +6,12 @@ several share one runner (the 50-vehicle benchmark). Every message it accepts is
 (``received``), with the kernel's receive time when available, so tests can assert on the
 vehicle's side of the link rather than on the test's wall clock.
 
+The class is the vehicle's state, its link layer (faults, signing, timestamps) and its
+public API. Incoming messages are dispatched by message id to the handlers in
+:mod:`sitl_mock.handlers` (commands, setpoints, parameters, missions, telemetry); what a
+mode flies is :mod:`sitl_mock.flight`; everything flavour-specific is the vehicle's
+:class:`~sitl_mock.profiles.FlavourProfile` (``self.profile``).
+
 Rules enforced (see docs/mavlink.md for sources): PX4 refuses OFFBOARD unless a setpoint
 newer than ``COM_OF_LOSS_T`` arrived, and falls back to Hold (AUTO.LOITER) once setpoints
 stop for ``COM_OF_LOSS_T``; both flavours refuse to arm when armed and to take off when
@@ -24,11 +30,21 @@ import struct
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, NamedTuple
+from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from sitl_mock.flight import FlightController
+from sitl_mock.geo import DEFAULT_ORIGIN, GeoOrigin
+from sitl_mock.handlers import (
+    CommandHandler,
+    MissionHandler,
+    ParamHandler,
+    SetpointHandler,
+    TelemetryHandler,
+)
 from sitl_mock.model import (
     DYNAMICS,
     CascadeGains,
@@ -37,157 +53,48 @@ from sitl_mock.model import (
     VehicleModel,
     make_model,
 )
-from uavchaos.mavlink.geo import GeoOrigin, geodetic_to_ned, ned_to_geodetic
-from uavchaos.mavlink.modes import (
-    MAV_AUTOPILOT_ARDUPILOTMEGA,
-    MAV_AUTOPILOT_PX4,
+from sitl_mock.profiles import (
+    ARDUPILOT_PARAMS,
+    EXTERNAL,
+    HOLD,
+    LAND,
+    MISSION,
+    PX4_PARAMS,
+    RTL,
+    TAKEOFF,
     Flavour,
-    decode_mode,
-    encode_mode,
+    FlavourProfile,
+    cascade_gains,
+    default_params,
+    profile_of,
 )
+from sitl_mock.records import Event, MissionItem, Received, Setpoint
+
+__all__ = [
+    "ARDUPILOT_PARAMS",
+    "DEFAULT_ORIGIN",
+    "EXTERNAL",
+    "HOLD",
+    "LAND",
+    "MISSION",
+    "PX4_PARAMS",
+    "RTL",
+    "TAKEOFF",
+    "Event",
+    "FaultConfig",
+    "Flavour",
+    "GeoOrigin",
+    "MissionItem",
+    "MockAutopilot",
+    "MockConfig",
+    "Received",
+    "Setpoint",
+    "cascade_gains",
+    "default_params",
+]
 
 M = mavlink
 SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)
-DEFAULT_ORIGIN = GeoOrigin(47.397742, 8.545594, 488.0)
-
-ALL_SENSORS = (
-    M.MAV_SYS_STATUS_SENSOR_3D_GYRO
-    | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-    | M.MAV_SYS_STATUS_SENSOR_3D_MAG
-    | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
-    | M.MAV_SYS_STATUS_SENSOR_GPS
-    | M.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
-    | M.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
-    | M.MAV_SYS_STATUS_SENSOR_YAW_POSITION
-    | M.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
-    | M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
-    | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-    | M.MAV_SYS_STATUS_AHRS
-    | M.MAV_SYS_STATUS_SENSOR_BATTERY
-    | M.MAV_SYS_STATUS_PREARM_CHECK
-)
-
-# Reported (and, where noted, used) parameters with their defaults. Sources: PX4
-# src/modules/mc_pos_control/multicopter_*_params.c (gain: MPC_XY_P, MPC_XY_VEL_P_ACC,
-# MPC_Z_P, MPC_Z_VEL_P_ACC; limits: MPC_XY_VEL_MAX, MPC_TILTMAX_AIR; autonomous:
-# MPC_ACC_HOR, MPC_JERK_AUTO, MPC_XY_CRUISE; position mode: MPC_ACC_HOR_MAX, MPC_JERK_MAX),
-# src/modules/navigator/geofence_params.c (GF_*), src/modules/commander (COM_*).
-# ArduPilot: libraries/AC_AttitudeControl/AC_PosControl.cpp (PSC_*),
-# libraries/AC_WPNav/AC_WPNav.cpp (WPNAV_*), libraries/AC_Fence/AC_Fence.cpp (FENCE_*),
-# ArduCopter/Parameters.cpp (ANGLE_MAX, LAND_SPEED, RTL_ALT, DISARM_DELAY).
-# docs/mock.md lists them all.
-PX4_PARAMS = {
-    "COM_OF_LOSS_T": 1.0,
-    "COM_OBL_RC_ACT": 5.0,  # 5 = Hold
-    "COM_DISARM_PRFLT": 10.0,
-    "COM_DISARM_LAND": 2.0,
-    "MIS_TAKEOFF_ALT": 2.5,
-    "MPC_XY_CRUISE": 5.0,
-    "MPC_XY_VEL_MAX": 12.0,  # used: cascade speed limit
-    "MPC_XY_P": 0.95,  # used: position -> velocity (1/s)
-    "MPC_XY_VEL_P_ACC": 1.8,  # used: velocity -> acceleration (1/s)
-    "MPC_Z_P": 1.0,  # used
-    "MPC_Z_VEL_P_ACC": 4.0,  # used
-    "MPC_TILTMAX_AIR": 45.0,  # used: deg, horizontal acceleration <= g tan(tilt)
-    "MPC_ACC_HOR": 3.0,  # used in AUTO modes only (braking of the square-root shaping)
-    "MPC_ACC_HOR_MAX": 5.0,  # reported only
-    "MPC_JERK_AUTO": 4.0,  # reported only (no jerk limit in the mock)
-    "MPC_JERK_MAX": 8.0,  # reported only
-    "MPC_Z_VEL_MAX_UP": 4.0,
-    "MPC_LAND_SPEED": 1.5,
-    "NAV_ACC_RAD": 2.0,
-    "RTL_RETURN_ALT": 30.0,
-    "GF_ACTION": 2.0,  # 2 = Hold (reported only: the mock has no geofence)
-    "GF_PREDICT": 0.0,
-    "MAV_SYS_ID": 1.0,
-}
-ARDUPILOT_PARAMS = {
-    "PSC_POSXY_P": 1.0,  # used: position -> velocity (1/s)
-    "PSC_VELXY_P": 2.0,  # used: velocity -> acceleration (1/s)
-    "PSC_POSZ_P": 1.0,  # used
-    "PSC_VELZ_P": 5.0,  # used
-    "PSC_JERK_XY": 5.0,  # m/s^3, reported only (no jerk limit in the mock)
-    "ANGLE_MAX": 3000.0,  # used: centidegrees, horizontal acceleration <= g tan(angle)
-    "WPNAV_SPEED": 1000.0,  # used: cm/s, cascade speed limit and mission speed
-    "WPNAV_ACCEL": 250.0,  # used: cm/s/s, braking of the square-root position controller
-    "WPNAV_RADIUS": 200.0,  # cm
-    "WPNAV_SPEED_UP": 250.0,
-    "LAND_SPEED": 150.0,  # cm/s
-    "RTL_ALT": 1500.0,  # cm
-    "DISARM_DELAY": 10.0,
-    "FS_GCS_ENABLE": 0.0,
-    "FENCE_MARGIN": 2.0,  # m (reported only: the mock has no geofence)
-    "FENCE_ACTION": 1.0,
-    "SYSID_THISMAV": 1.0,
-}
-
-
-def default_params(
-    flavour: Flavour | str,
-    limits: VehicleLimits | None = None,
-    sysid: int = 1,
-    overrides: dict[str, float] | None = None,
-) -> dict[str, float]:
-    """The parameter table a vehicle starts with.
-
-    ``limits.max_speed_mps`` sets the speed limit parameter (MPC_XY_VEL_MAX; WPNAV_SPEED
-    capped at it) as before; ``limits.max_accel_mps2`` is the *airframe* limit and does not
-    change MPC_ACC_HOR / WPNAV_ACCEL, which keep their defaults unless ``overrides`` set
-    them. ``overrides`` win over everything (names not in the table are added).
-    """
-    lim = limits or VehicleLimits()
-    if Flavour(flavour) == Flavour.PX4:
-        params = dict(PX4_PARAMS)
-        params["MPC_XY_VEL_MAX"] = lim.max_speed_mps
-        params["MPC_XY_CRUISE"] = min(params["MPC_XY_CRUISE"], lim.max_speed_mps)
-        params["MAV_SYS_ID"] = float(sysid)
-    else:
-        params = dict(ARDUPILOT_PARAMS)
-        params["WPNAV_SPEED"] = min(params["WPNAV_SPEED"], lim.max_speed_mps * 100)
-        params["SYSID_THISMAV"] = float(sysid)
-    params.update({k: float(v) for k, v in (overrides or {}).items()})
-    return params
-
-
-def cascade_gains(
-    flavour: Flavour | str, params: dict[str, float], auto_mode: bool = False
-) -> CascadeGains:
-    """The cascade's gains and limits read from a parameter table.
-
-    PX4: MPC_XY_P, MPC_XY_VEL_P_ACC, MPC_XY_VEL_MAX, MPC_TILTMAX_AIR, MPC_Z_P,
-    MPC_Z_VEL_P_ACC; a linear position loop in OFFBOARD, and in AUTO modes (``auto_mode``)
-    a square-root one braking at MPC_ACC_HOR (standing in for the trajectory generator).
-    ArduPilot: PSC_POSXY_P, PSC_VELXY_P, WPNAV_SPEED (cm/s), ANGLE_MAX (cdeg), PSC_POSZ_P,
-    PSC_VELZ_P, and always the square-root controller braking at WPNAV_ACCEL (cm/s/s).
-    """
-    p = params
-    if Flavour(flavour) == Flavour.PX4:
-        return CascadeGains(
-            pos_xy_p_per_s=p["MPC_XY_P"],
-            vel_xy_p_per_s=p["MPC_XY_VEL_P_ACC"],
-            xy_speed_max_mps=p["MPC_XY_VEL_MAX"],
-            tilt_max_deg=p["MPC_TILTMAX_AIR"],
-            pos_shaping_accel_mps2=p["MPC_ACC_HOR"] if auto_mode else None,
-            pos_z_p_per_s=p["MPC_Z_P"],
-            vel_z_p_per_s=p["MPC_Z_VEL_P_ACC"],
-        )
-    return CascadeGains(
-        pos_xy_p_per_s=p["PSC_POSXY_P"],
-        vel_xy_p_per_s=p["PSC_VELXY_P"],
-        xy_speed_max_mps=p["WPNAV_SPEED"] / 100.0,
-        tilt_max_deg=p["ANGLE_MAX"] / 100.0,
-        pos_shaping_accel_mps2=p["WPNAV_ACCEL"] / 100.0,
-        pos_z_p_per_s=p["PSC_POSZ_P"],
-        vel_z_p_per_s=p["PSC_VELZ_P"],
-    )
-
-
-EXTERNAL = "external"
-HOLD = "hold"
-TAKEOFF = "takeoff"
-MISSION = "mission"
-RTL = "rtl"
-LAND = "land"
 
 
 @dataclass
@@ -223,42 +130,6 @@ class MockConfig:
     dynamics: str = "cascade"
 
 
-class Received(NamedTuple):
-    t_s: float  # time.monotonic() at reception (kernel timestamp when available)
-    msg: Any  # pymavlink message
-
-
-class Event(NamedTuple):
-    t_s: float
-    kind: str
-    detail: str
-
-
-class Setpoint(NamedTuple):
-    t_s: float  # kernel receive time (on loopback: when the sender's sendto() ran)
-    north_m: float
-    east_m: float
-    down_m: float
-    msg_type: str
-    t_app_s: float  # when this process read the datagram
-    velocity_mps: tuple[float, float, float] | None = None  # NED, None: ignored by type_mask
-    accel_mps2: tuple[float, float, float] | None = None  # NED, None: ignored by type_mask
-
-
-@dataclass
-class _Item:
-    seq: int
-    frame: int
-    command: int
-    param1: float
-    param2: float
-    param3: float
-    param4: float
-    x: int | float
-    y: int | float
-    z: float
-
-
 class _Writer:
     def __init__(self, ap: MockAutopilot) -> None:
         self.ap = ap
@@ -274,6 +145,7 @@ class MockAutopilot:
         cfg = config or MockConfig(**kwargs)
         self.cfg = cfg
         self.flavour = Flavour(cfg.flavour)
+        self.profile: FlavourProfile = profile_of(self.flavour)
         self.sysid = cfg.sysid
         self.origin = cfg.origin
         self._rng = random.Random(cfg.faults.seed)
@@ -300,7 +172,7 @@ class MockAutopilot:
             self.mav.signing.timestamp = int((time.time() - 1420070400) * 100_000)
         if cfg.dynamics not in DYNAMICS:
             raise ValueError(f"dynamics must be one of {DYNAMICS}, got {cfg.dynamics!r}")
-        self.params = default_params(self.flavour, cfg.limits, cfg.sysid, cfg.params)
+        self.params = self.profile.default_params(cfg.limits, cfg.sysid, cfg.params)
         self.lock = threading.RLock()
         # records (read by tests from other threads; append-only)
         self.received: deque[Received] = deque(maxlen=cfg.record_max)
@@ -314,14 +186,29 @@ class MockAutopilot:
         self._delayed_out: list[tuple[float, int, bytes]] = []
         self._delayed_in: list[tuple[float, int, bytes, float]] = []
         self._seq = 0
+        # handlers (they read and change this object's state) and the message table
+        self.telemetry_handler = TelemetryHandler(self)
+        self.command_handler = CommandHandler(self)
+        self.setpoint_handler = SetpointHandler(self)
+        self.param_handler = ParamHandler(self)
+        self.mission_handler = MissionHandler(self)
+        self.flight = FlightController(self)
+        self._dispatch: dict[int, Callable[[Any, float], None]] = {}
+        for handler in (
+            self.command_handler,
+            self.setpoint_handler,
+            self.param_handler,
+            self.mission_handler,
+            self.telemetry_handler,
+        ):
+            self._dispatch.update(handler.messages())
         self.t_start = time.monotonic()
         self._outages = [(self.t_start + s, self.t_start + s + d) for s, d in cfg.faults.outages]
         self._reboots = sorted(self.t_start + s for s in cfg.faults.reboot_at_s)
         self._outage_until = 0.0
         self._in_outage = False
         self._reset_vehicle(self.t_start)
-        self.mission: list[_Item] = []
-        self._upload: dict[str, Any] | None = None
+        self.mission: list[MissionItem] = []
         self._running = False
         self._runner: Any = None
         self._t_app = 0.0
@@ -330,13 +217,13 @@ class MockAutopilot:
     def _reset_vehicle(self, now: float, keep_position: bool = False) -> None:
         old = getattr(self, "model", None)
         self.model: VehicleModel | CascadeModel = make_model(
-            self.cfg.dynamics, self.cfg.limits, self._gains(auto_mode=True)
+            self.cfg.dynamics, self.cfg.limits, self.gains(auto_mode=True)
         )
         if keep_position and old is not None:
             self.model.north_m, self.model.east_m = old.north_m, old.east_m
         self.t_boot = now
         self.armed = False
-        self.mode = "AUTO.LOITER" if self.flavour == Flavour.PX4 else "STABILIZE"
+        self.mode = self.profile.boot_mode
         self.hold_target: tuple[float, float, float] | None = None
         self.ext_target: tuple[float, float, float] | None = None
         self.ext_velocity: tuple[float, float, float] | None = None
@@ -348,60 +235,52 @@ class MockAutopilot:
         self.landed_since = now
         self.after_landing = False
         self._last_phys = now
-        status = 1.0 / self.cfg.status_hz
-        self.streams: dict[int, float] = {
-            M.MAVLINK_MSG_ID_HEARTBEAT: status,
-            M.MAVLINK_MSG_ID_SYS_STATUS: status,
-            M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: status,
-            M.MAVLINK_MSG_ID_ATTITUDE: 1.0 / self.cfg.telemetry_hz,
-            M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 1.0 / self.cfg.telemetry_hz,
-            M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 1.0 / self.cfg.telemetry_hz,
-            M.MAVLINK_MSG_ID_GPS_RAW_INT: 1.0,
-            M.MAVLINK_MSG_ID_HOME_POSITION: 2.0 * status,
-            M.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
-        }
-        self._next_due = {mid: now for mid in self.streams}
+        self.telemetry_handler.reset(now)
+
+    @property
+    def streams(self) -> dict[int, float]:
+        """Message id -> stream interval (s; 0: off)."""
+        return self.telemetry_handler.streams
 
     @property
     def mode_number(self) -> int:
-        return encode_mode(self.flavour, self.mode)
+        return self.profile.modes.encode(self.mode)
 
-    def _param(self, name: str) -> float:
-        return self.params[name]
-
-    def _gains(self, auto_mode: bool) -> CascadeGains:
-        return cascade_gains(self.flavour, self.params, auto_mode)
+    def gains(self, auto_mode: bool) -> CascadeGains:
+        return self.profile.cascade_gains(self.params, auto_mode)
 
     @property
     def offboard_loss_s(self) -> float:
         return self.params.get("COM_OF_LOSS_T", 1.0)
 
     def behaviour(self) -> str:
-        m = self.mode
-        if self.flavour == Flavour.PX4:
-            return {
-                "OFFBOARD": EXTERNAL,
-                "AUTO.TAKEOFF": TAKEOFF,
-                "AUTO.MISSION": MISSION,
-                "AUTO.RTL": RTL,
-                "AUTO.LAND": LAND,
-            }.get(m, HOLD)
-        return {"GUIDED": EXTERNAL, "AUTO": MISSION, "RTL": RTL, "LAND": LAND}.get(m, HOLD)
+        """What the current mode flies: EXTERNAL, HOLD, TAKEOFF, MISSION, RTL or LAND."""
+        return self.profile.behaviour(self.mode)
 
-    def _set_mode(self, name: str, now: float, by: str) -> None:
+    def set_mode(self, name: str, now: float, by: str) -> None:
         if name == self.mode:
             return
+        prof = self.profile
         self.mode = name
         self.hold_target = self.model.position()
-        if name in ("AUTO.RTL", "RTL"):
+        if name == prof.rtl_mode:
             self.rtl_phase = "climb"
-        if self.flavour == Flavour.ARDUPILOT and name == "GUIDED":
+        if prof.external_entry_holds and name == prof.external_mode:
             self.ext_target = self.model.position() if not self.model.on_ground else None
             self.ext_velocity = None
             self.ext_accel = None
         self.events.append(Event(now, "mode", f"{name} by {by}"))
-        if self.flavour == Flavour.PX4:
-            self._statustext(6, f"Mode: {name}")
+        if prof.announce_modes:
+            self.statustext(6, f"Mode: {name}")
+
+    def statustext(self, severity: int, text: str) -> None:
+        self.mav.statustext_send(severity, text[:50].encode())
+
+    def ack(self, msg: Any, command: int, result: int, now: float) -> None:
+        self.commands.append((now, command, result))
+        self.mav.command_ack_send(
+            command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
+        )
 
     # ------------------------------------------------------------------ public (thread-safe)
     def start(self) -> MockAutopilot:
@@ -430,8 +309,8 @@ class MockAutopilot:
     def pilot_set_mode(self, name: str) -> None:
         """Simulate a pilot flipping the RC mode switch."""
         with self.lock:
-            encode_mode(self.flavour, name)
-            self._set_mode(name.upper(), time.monotonic(), "pilot")
+            self.profile.modes.encode(name)  # KeyError for a mode the flavour lacks
+            self.set_mode(name.upper(), time.monotonic(), "pilot")
 
     def start_outage(self, duration_s: float) -> None:
         with self.lock:
@@ -459,6 +338,10 @@ class MockAutopilot:
 
     def received_of(self, msg_type: str) -> list[Received]:
         return [r for r in list(self.received) if r.msg.get_type() == msg_type]
+
+    def resend_pending_request(self, now: float) -> None:
+        """Re-request the next mission item (called each tick; covers lost packets)."""
+        self.mission_handler.resend_pending_request(now)
 
     # ------------------------------------------------------------------ link layer
     def _link_down(self, now: float) -> bool:
@@ -544,10 +427,23 @@ class MockAutopilot:
     def rejected_unsigned(self) -> int:
         return self.mav.signing.reject_count + self.mav.signing.badsig_count
 
+    def _handle(self, msg: Any, now: float) -> None:
+        """One incoming message, dispatched by message id (HEARTBEATs are only recorded)."""
+        handler = self._dispatch.get(msg.get_msgId())
+        if handler is None:
+            return
+        if getattr(msg, "target_system", 0) not in (0, self.sysid):
+            return  # for another vehicle
+        handler(msg, now)
+
+    def _send_message(self, mid: int, now: float) -> bool:
+        """Send message ``mid`` now; ``False`` when the mock cannot build it."""
+        return self.telemetry_handler.send(mid, now)
+
     # ------------------------------------------------------------------ periodic work
     def next_wakeup(self) -> float:
         t = self._last_phys + 1.0 / self.cfg.physics_hz
-        t = min(t, min(self._next_due.values()))
+        t = min(t, self.telemetry_handler.next_wakeup())
         if self._delayed_out:
             t = min(t, self._delayed_out[0][0])
         if self._delayed_in:
@@ -568,19 +464,15 @@ class MockAutopilot:
             if down != self._in_outage:
                 self._in_outage = down
                 self.events.append(Event(now, "outage_start" if down else "outage_end", ""))
-            if self._upload is not None:
-                self.resend_pending_request(now)
+            self.mission_handler.resend_pending_request(now)
             if self._reboots and self._reboots[0] <= now:
                 self._reboots.pop(0)
                 self._do_reboot(now)
             dt = now - self._last_phys
             if dt >= 1.0 / self.cfg.physics_hz:
                 self._last_phys = now
-                self._physics(min(dt, 0.1), now)
-            for mid, interval in self.streams.items():
-                if interval > 0 and self._next_due[mid] <= now:
-                    self._next_due[mid] = max(self._next_due[mid] + interval, now)
-                    self._send_message(mid, now)
+                self.flight.step(min(dt, 0.1), now)
+            self.telemetry_handler.send_due(now)
 
     def _do_reboot(self, now: float) -> None:
         dur = self.cfg.faults.reboot_duration_s
@@ -588,765 +480,3 @@ class MockAutopilot:
         self.events.append(Event(now, "reboot", f"{dur:.1f} s silent"))
         self._reset_vehicle(now + dur, keep_position=True)
         self._last_phys = now
-
-    def _physics(self, dt: float, now: float) -> None:
-        m = self.model
-        if not self.armed:
-            m.stop()
-            m.down_m = 0.0
-            self.track.append((now, m.north_m, m.east_m, m.down_m))
-            return
-        beh = self.behaviour()
-        target: tuple[float, float, float] | None = None
-        vel_ff = None
-        acc_ff = None
-        speed_limit = None
-        descent_limit = None
-        if beh == EXTERNAL:
-            if self.flavour == Flavour.PX4 and now - self.last_setpoint_t > self.offboard_loss_s:
-                self._statustext(4, "Offboard lost: switching to Hold")
-                self._set_mode("AUTO.LOITER", now, "failsafe")
-                target = self.hold_target
-            elif self.flavour == Flavour.ARDUPILOT and m.on_ground and self.ext_target is None:
-                target = None
-            else:
-                target = self.ext_target
-                vel_ff = self.ext_velocity
-                acc_ff = self.ext_accel
-                if target is None and vel_ff is None:
-                    target = self.hold_target
-                    acc_ff = None
-        elif beh == HOLD:
-            target = self.hold_target
-        elif beh == TAKEOFF:
-            target = self.hold_target
-            if target is not None and abs(m.down_m - target[2]) < 0.3:
-                self._set_mode("AUTO.LOITER", now, "takeoff complete")
-        elif beh == LAND:
-            target = (m.north_m, m.east_m, 1.0)
-            descent_limit = self._land_speed()
-        elif beh == RTL:
-            target, descent_limit = self._rtl_target()
-        elif beh == MISSION:
-            target, speed_limit = self._mission_target(now)
-        if target is None and vel_ff is None and not m.on_ground:
-            target = m.position()
-        if target is None and vel_ff is None:
-            m.stop()
-        else:
-            if isinstance(m, CascadeModel):
-                # gains read from the parameter table every tick: PARAM_SET takes effect;
-                # the linear position loop in OFFBOARD (PX4), the shaped one otherwise
-                m.gains = self._gains(auto_mode=self.behaviour() != EXTERNAL)
-            # sub-steps of at most 20 ms keep the integration accurate when the thread
-            # was late (a loaded machine), so a late tick does not bend the track
-            n_sub = max(1, math.ceil(dt / 0.02))
-            for _ in range(n_sub):
-                m.step(dt / n_sub, target, vel_ff, speed_limit, descent_limit, acc_ff)
-        # landed / auto-disarm
-        if m.on_ground and abs(m.vd_mps) < 0.3:
-            if beh in (LAND, RTL) and not self.after_landing:
-                self.after_landing = True
-                self.landed_since = now
-            takeoff_pending = beh == TAKEOFF or (
-                beh == EXTERNAL and target is not None and target[2] < -0.3
-            )
-            if beh == MISSION and self.mission_current < len(self.mission):
-                takeoff_pending = True
-            if takeoff_pending:
-                self.landed_since = now
-            limit = self._disarm_delay(self.after_landing)
-            if now - self.landed_since > limit:
-                self.armed = False
-                self.events.append(Event(now, "disarm", "auto-disarm on ground"))
-                self._statustext(6, "Disarmed by auto-disarm")
-        else:
-            self.landed_since = now
-            self.after_landing = False
-        self.track.append((now, m.north_m, m.east_m, m.down_m))
-
-    def _disarm_delay(self, after_landing: bool) -> float:
-        if self.flavour == Flavour.PX4:
-            return self.params["COM_DISARM_LAND" if after_landing else "COM_DISARM_PRFLT"]
-        return 2.0 if after_landing else self.params["DISARM_DELAY"]
-
-    def _land_speed(self) -> float:
-        if self.flavour == Flavour.PX4:
-            return self.params["MPC_LAND_SPEED"]
-        return self.params["LAND_SPEED"] / 100.0
-
-    def _rtl_alt(self) -> float:
-        if self.flavour == Flavour.PX4:
-            return self.params["RTL_RETURN_ALT"]
-        return self.params["RTL_ALT"] / 100.0
-
-    def _cruise(self) -> float:
-        if self.mission_speed_mps:
-            return self.mission_speed_mps
-        if self.flavour == Flavour.PX4:
-            return self.params["MPC_XY_CRUISE"]
-        return self.params["WPNAV_SPEED"] / 100.0
-
-    def _acceptance_m(self) -> float:
-        if self.flavour == Flavour.PX4:
-            return self.params["NAV_ACC_RAD"]
-        return self.params["WPNAV_RADIUS"] / 100.0
-
-    def _rtl_target(self) -> tuple[tuple[float, float, float], float | None]:
-        m = self.model
-        alt = max(self._rtl_alt(), -m.down_m)
-        if self.rtl_phase == "climb":
-            if -m.down_m >= min(self._rtl_alt(), 1e9) - 0.5 or -m.down_m >= alt - 0.5:
-                self.rtl_phase = "return"
-            return (m.north_m, m.east_m, -alt), None
-        if self.rtl_phase == "return":
-            if math.hypot(m.north_m, m.east_m) < 1.0:
-                self.rtl_phase = "land"
-            return (0.0, 0.0, m.down_m if self.rtl_phase == "land" else -alt), None
-        return (0.0, 0.0, 1.0), self._land_speed()
-
-    def _item_ned(self, it: _Item) -> tuple[float, float, float]:
-        if it.frame == M.MAV_FRAME_LOCAL_NED:
-            return float(it.x), float(it.y), float(it.z)
-        lat = it.x / 1e7 if isinstance(it.x, int) else float(it.x)
-        lon = it.y / 1e7 if isinstance(it.y, int) else float(it.y)
-        if it.frame in (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT):
-            alt = it.z
-        else:  # relative to home
-            alt = self.origin.alt_m + it.z
-        return geodetic_to_ned(self.origin, lat, lon, alt)
-
-    def _mission_items(self) -> list[_Item]:
-        if self.flavour == Flavour.ARDUPILOT:
-            return self.mission  # seq 0 is home and never flown
-        return self.mission
-
-    def _mission_target(self, now: float) -> tuple[tuple[float, float, float] | None, float | None]:
-        m = self.model
-        items = self.mission
-        for _ in range(len(items) + 1):
-            if self.mission_current >= len(items):
-                if self.flavour == Flavour.PX4:
-                    self._set_mode("AUTO.LOITER", now, "mission complete")
-                return self.hold_target or m.position(), None
-            it = items[self.mission_current]
-            if self.flavour == Flavour.ARDUPILOT and it.seq == 0:
-                self._advance_mission(now, reached=False)
-                continue
-            if it.command == M.MAV_CMD_DO_CHANGE_SPEED:
-                if it.param2 > 0:
-                    self.mission_speed_mps = float(it.param2)
-                self._advance_mission(now)
-                continue
-            if it.command == M.MAV_CMD_NAV_TAKEOFF:
-                alt = it.z if it.frame != M.MAV_FRAME_LOCAL_NED else -it.z
-                if it.frame in (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT):
-                    alt = it.z - self.origin.alt_m
-                target = (m.north_m, m.east_m, -float(alt))
-                if abs(m.down_m - target[2]) < 0.5:
-                    self._advance_mission(now)
-                    continue
-                return target, None
-            if it.command == M.MAV_CMD_NAV_WAYPOINT:
-                target = self._item_ned(it)
-                dist = math.dist(target, m.position())
-                if dist < max(self._acceptance_m(), 0.3):
-                    self._advance_mission(now)
-                    continue
-                return target, self._cruise()
-            if it.command == M.MAV_CMD_NAV_LAND:
-                self._set_mode(
-                    "AUTO.LAND" if self.flavour == Flavour.PX4 else "LAND", now, "mission"
-                )
-                return (m.north_m, m.east_m, 1.0), None
-            if it.command == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-                self._set_mode("AUTO.RTL" if self.flavour == Flavour.PX4 else "RTL", now, "mission")
-                return self._rtl_target()[0], None
-            self._advance_mission(now, reached=False)
-        return m.position(), None
-
-    def _advance_mission(self, now: float, reached: bool = True) -> None:
-        if reached:
-            self.mav.mission_item_reached_send(self.mission[self.mission_current].seq)
-        self.mission_current += 1
-        self.hold_target = self.model.position()
-        self._send_message(M.MAVLINK_MSG_ID_MISSION_CURRENT, now)
-
-    # ------------------------------------------------------------------ outgoing messages
-    def _boot_ms(self, now: float) -> int:
-        return max(0, int((now - self.t_boot) * 1000)) & 0xFFFFFFFF
-
-    def _statustext(self, severity: int, text: str) -> None:
-        self.mav.statustext_send(severity, text[:50].encode())
-
-    def _heartbeat(self) -> None:
-        base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-        if self.armed:
-            base |= M.MAV_MODE_FLAG_SAFETY_ARMED
-        beh = self.behaviour()
-        if self.flavour == Flavour.ARDUPILOT:
-            base |= M.MAV_MODE_FLAG_STABILIZE_ENABLED
-            if beh in (EXTERNAL, MISSION, RTL, LAND):
-                base |= M.MAV_MODE_FLAG_GUIDED_ENABLED
-            autopilot = MAV_AUTOPILOT_ARDUPILOTMEGA
-        else:
-            autopilot = MAV_AUTOPILOT_PX4
-            if beh in (EXTERNAL, MISSION, RTL, LAND, TAKEOFF, HOLD):
-                base |= M.MAV_MODE_FLAG_AUTO_ENABLED | M.MAV_MODE_FLAG_GUIDED_ENABLED
-            base |= M.MAV_MODE_FLAG_STABILIZE_ENABLED
-        status = M.MAV_STATE_ACTIVE if self.armed else M.MAV_STATE_STANDBY
-        self.mav.heartbeat_send(M.MAV_TYPE_QUADROTOR, autopilot, base, self.mode_number, status, 3)
-
-    def _landed_state(self) -> int:
-        m = self.model
-        beh = self.behaviour()
-        if not self.armed or (m.on_ground and abs(m.vd_mps) < 0.3 and beh != TAKEOFF):
-            return M.MAV_LANDED_STATE_ON_GROUND
-        if beh == TAKEOFF or (m.down_m > -1.0 and m.vd_mps < -0.2):
-            return M.MAV_LANDED_STATE_TAKEOFF
-        if beh in (LAND,) or (beh == RTL and self.rtl_phase == "land"):
-            return M.MAV_LANDED_STATE_LANDING
-        return M.MAV_LANDED_STATE_IN_AIR
-
-    def _send_message(self, mid: int, now: float) -> bool:
-        m = self.model
-        mav = self.mav
-        name = M.mavlink_map[mid].msgname if mid in M.mavlink_map else str(mid)
-        self.sent_counts[name] = self.sent_counts.get(name, 0) + 1
-        if mid == M.MAVLINK_MSG_ID_HEARTBEAT:
-            self._heartbeat()
-        elif mid == M.MAVLINK_MSG_ID_SYS_STATUS:
-            mav.sys_status_send(
-                ALL_SENSORS, ALL_SENSORS, ALL_SENSORS, 200, 16000, 500, 90, 0, 0, 0, 0, 0, 0
-            )
-        elif mid == M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
-            mav.extended_sys_state_send(M.MAV_VTOL_STATE_UNDEFINED, self._landed_state())
-        elif mid == M.MAVLINK_MSG_ID_ATTITUDE:
-            roll, pitch, yaw = m.attitude()
-            mav.attitude_send(self._boot_ms(now), roll, pitch, yaw, 0.0, 0.0, m.yaw_rate_rps)
-        elif mid == M.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
-            mav.local_position_ned_send(
-                self._boot_ms(now), m.north_m, m.east_m, m.down_m, m.vn_mps, m.ve_mps, m.vd_mps
-            )
-        elif mid == M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
-            lat, lon, alt = ned_to_geodetic(self.origin, m.north_m, m.east_m, m.down_m)
-            hdg = int(math.degrees(m.yaw_rad) % 360 * 100)
-            mav.global_position_int_send(
-                self._boot_ms(now),
-                int(round(lat * 1e7)),
-                int(round(lon * 1e7)),
-                int(round(alt * 1000)),
-                int(round(-m.down_m * 1000)),
-                int(m.vn_mps * 100),
-                int(m.ve_mps * 100),
-                int(m.vd_mps * 100),
-                hdg,
-            )
-        elif mid == M.MAVLINK_MSG_ID_GPS_RAW_INT:
-            lat, lon, alt = ned_to_geodetic(self.origin, m.north_m, m.east_m, m.down_m)
-            mav.gps_raw_int_send(
-                int((now - self.t_boot) * 1e6),
-                M.GPS_FIX_TYPE_3D_FIX,
-                int(round(lat * 1e7)),
-                int(round(lon * 1e7)),
-                int(round(alt * 1000)),
-                80,
-                120,
-                int(m.speed_mps * 100),
-                65535,
-                14,
-            )
-        elif mid == M.MAVLINK_MSG_ID_HOME_POSITION:
-            o = self.origin
-            mav.home_position_send(
-                int(round(o.lat_deg * 1e7)),
-                int(round(o.lon_deg * 1e7)),
-                int(round(o.alt_m * 1000)),
-                0.0,
-                0.0,
-                0.0,
-                [1.0, 0.0, 0.0, 0.0],
-                0.0,
-                0.0,
-                0.0,
-            )
-        elif mid == M.MAVLINK_MSG_ID_MISSION_CURRENT:
-            if not self.mission:
-                return True
-            mav.mission_current_send(min(self.mission_current, len(self.mission) - 1))
-        elif mid == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
-            caps = (
-                M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
-                | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-                | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-                | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
-                | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
-                | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
-            )
-            if self.flavour == Flavour.PX4:
-                caps |= M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
-                version = (1 << 24) | (15 << 16) | (0 << 8) | 255
-            else:
-                caps |= M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
-                version = (4 << 24) | (5 << 16) | (7 << 8) | 255
-            mav.autopilot_version_send(
-                caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, self.sysid, [0] * 18
-            )
-        elif mid == M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN:
-            o = self.origin
-            mav.gps_global_origin_send(
-                int(round(o.lat_deg * 1e7)), int(round(o.lon_deg * 1e7)), int(o.alt_m * 1000)
-            )
-        else:
-            return False
-        return True
-
-    def _ack(self, msg: Any, command: int, result: int, now: float) -> None:
-        self.commands.append((now, command, result))
-        self.mav.command_ack_send(
-            command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
-        )
-
-    # ------------------------------------------------------------------ incoming messages
-    def _for_me(self, msg: Any) -> bool:
-        ts = getattr(msg, "target_system", 0)
-        return ts in (0, self.sysid)
-
-    def _handle(self, msg: Any, now: float) -> None:
-        t = msg.get_type()
-        if t == "HEARTBEAT":
-            return
-        if not self._for_me(msg):
-            return
-        if t in ("COMMAND_LONG", "COMMAND_INT"):
-            self._handle_command(msg, now)
-        elif t == "SET_POSITION_TARGET_LOCAL_NED":
-            self._handle_setpoint_local(msg, now)
-        elif t == "SET_POSITION_TARGET_GLOBAL_INT":
-            self._handle_setpoint_global(msg, now)
-        elif t == "SET_MODE":
-            self._handle_set_mode_msg(msg, now)
-        elif t in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
-            self._handle_param(msg, t)
-        elif t.startswith("MISSION_"):
-            self._handle_mission(msg, t, now)
-        elif t == "REQUEST_DATA_STREAM":
-            if msg.req_message_rate > 0 and msg.start_stop:
-                interval = 1.0 / msg.req_message_rate
-                for mid in (
-                    M.MAVLINK_MSG_ID_ATTITUDE,
-                    M.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
-                    M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
-                ):
-                    self.streams[mid] = min(self.streams[mid], interval)
-
-    # commands ---------------------------------------------------------
-    def _handle_command(self, msg: Any, now: float) -> None:
-        cmd = msg.command
-        p = [msg.param1, msg.param2, msg.param3, msg.param4]
-        if msg.get_type() == "COMMAND_INT":
-            p += [msg.x, msg.y, msg.z]
-        else:
-            p += [msg.param5, msg.param6, msg.param7]
-        result = self._command(cmd, p, msg, now)
-        if result is not None:
-            self._ack(msg, cmd, result, now)
-
-    def _command(self, cmd: int, p: list[float], msg: Any, now: float) -> int | None:
-        A = M.MAV_RESULT_ACCEPTED
-        D = M.MAV_RESULT_DENIED
-        m = self.model
-        if cmd == M.MAV_CMD_COMPONENT_ARM_DISARM:
-            if p[0] >= 0.5:
-                if self.armed:
-                    self._statustext(4, "Arming denied: already armed")
-                    return D
-                if self.flavour == Flavour.PX4 and self.behaviour() == MISSION and not self.mission:
-                    return D
-                self.armed = True
-                self.landed_since = now
-                self.after_landing = False
-                self.hold_target = m.position()
-                self.events.append(Event(now, "arm", ""))
-                self._statustext(6, "Armed")
-                return A
-            if not self.armed:
-                return A
-            if not m.on_ground and int(p[1]) != 21196:
-                self._statustext(4, "Disarming denied: not landed")
-                return D
-            self.armed = False
-            self.events.append(Event(now, "disarm", "commanded"))
-            return A
-        if cmd == M.MAV_CMD_NAV_TAKEOFF:
-            if not self.armed:
-                self._statustext(4, "Takeoff denied: disarmed")
-                return D
-            if not m.on_ground and self.behaviour() != TAKEOFF:
-                return D
-            if self.flavour == Flavour.ARDUPILOT:
-                # ArduCopter/takeoff.cpp: only modes with a user takeoff (not STABILIZE,
-                # ACRO), never downwards
-                if self.mode not in ("GUIDED", "LOITER", "POSHOLD", "ALT_HOLD"):
-                    self._statustext(4, f"Takeoff not supported in {self.mode}")
-                    return D
-                alt = p[6] if math.isfinite(p[6]) else 0.0
-                if alt <= 0.0:
-                    return D
-                if self.mode == "GUIDED":
-                    self.ext_target = (m.north_m, m.east_m, -alt)
-                    self.ext_velocity = None
-                    self.ext_accel = None
-                else:
-                    self.hold_target = (m.north_m, m.east_m, -alt)
-                self.landed_since = now
-                return A
-            if math.isfinite(p[6]):
-                alt = p[6] - self.origin.alt_m
-            else:
-                alt = self.params["MIS_TAKEOFF_ALT"]
-            alt = max(alt, 1.0)
-            self._set_mode("AUTO.TAKEOFF", now, "command")
-            self.hold_target = (m.north_m, m.east_m, -alt)
-            self.landed_since = now
-            return A
-        if cmd == M.MAV_CMD_NAV_LAND:
-            if not self.armed:
-                return D
-            self._set_mode("AUTO.LAND" if self.flavour == Flavour.PX4 else "LAND", now, "command")
-            return A
-        if cmd == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            if not self.armed:
-                return D
-            self._set_mode("AUTO.RTL" if self.flavour == Flavour.PX4 else "RTL", now, "command")
-            return A
-        if cmd == M.MAV_CMD_DO_SET_MODE:
-            return self._request_mode(p, now)
-        if cmd == M.MAV_CMD_MISSION_START:
-            if not self.mission:
-                return D
-            if not self.armed:
-                self._statustext(4, "Mission start denied: disarmed")
-                return D
-            first = int(p[0]) if p[0] > 0 else 0
-            self.mission_current = min(first, len(self.mission))
-            self._set_mode(
-                "AUTO.MISSION" if self.flavour == Flavour.PX4 else "AUTO", now, "command"
-            )
-            self.landed_since = now
-            return A
-        if cmd == M.MAV_CMD_SET_MESSAGE_INTERVAL:
-            mid = int(p[0])
-            if mid not in M.mavlink_map:
-                return D
-            interval_us = p[1]
-            if mid not in self.streams and not self._can_send(mid):
-                return M.MAV_RESULT_UNSUPPORTED
-            if interval_us < 0:
-                self.streams[mid] = 0.0
-            elif interval_us == 0:
-                self.streams[mid] = 1.0 / self.cfg.telemetry_hz
-            else:
-                self.streams[mid] = max(interval_us / 1e6, 0.005)
-            self._next_due[mid] = now
-            return A
-        if cmd == M.MAV_CMD_REQUEST_MESSAGE:
-            mid = int(p[0])
-            if self._can_send(mid):
-                self._ack(msg, cmd, A, now)
-                self._send_message(mid, now)
-                return None
-            return M.MAV_RESULT_UNSUPPORTED
-        if cmd == M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-            self._ack(msg, cmd, A, now)
-            self._send_message(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, now)
-            return None
-        if cmd == M.MAV_CMD_GET_HOME_POSITION:
-            self._ack(msg, cmd, A, now)
-            self._send_message(M.MAVLINK_MSG_ID_HOME_POSITION, now)
-            return None
-        if cmd == M.MAV_CMD_DO_CHANGE_SPEED:
-            if p[1] > 0:
-                self.mission_speed_mps = float(p[1])
-            return A
-        return M.MAV_RESULT_UNSUPPORTED
-
-    _SENDABLE = (
-        M.MAVLINK_MSG_ID_HEARTBEAT,
-        M.MAVLINK_MSG_ID_SYS_STATUS,
-        M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
-        M.MAVLINK_MSG_ID_ATTITUDE,
-        M.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
-        M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
-        M.MAVLINK_MSG_ID_GPS_RAW_INT,
-        M.MAVLINK_MSG_ID_HOME_POSITION,
-        M.MAVLINK_MSG_ID_MISSION_CURRENT,
-        M.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
-        M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN,
-    )
-
-    def _can_send(self, mid: int) -> bool:
-        return mid in self._SENDABLE
-
-    def _mode_from_params(self, base: float, p2: float, p3: float) -> str | None:
-        try:
-            if self.flavour == Flavour.PX4:
-                main, sub = int(p2), int(p3)
-                custom = (main << 16) | (sub << 24)
-                if main == 4 and sub == 0:
-                    custom |= 3 << 24  # AUTO without sub mode: PX4 goes to Hold
-                name = decode_mode(self.flavour, custom)
-            else:
-                name = decode_mode(self.flavour, int(p2))
-        except (ValueError, OverflowError):
-            return None
-        if name.startswith("UNKNOWN"):
-            return None
-        return name
-
-    def _request_mode(self, p: list[float], now: float) -> int:
-        if not int(p[0]) & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-            return M.MAV_RESULT_UNSUPPORTED
-        name = self._mode_from_params(p[0], p[1], p[2])
-        if name is None:
-            return M.MAV_RESULT_DENIED
-        return self._try_mode(name, now)
-
-    def _try_mode(self, name: str, now: float) -> int:
-        if self.flavour == Flavour.PX4:
-            if name == "OFFBOARD" and now - self.last_setpoint_t > self.offboard_loss_s:
-                self._statustext(4, "Switching to Offboard is currently not available")
-                return M.MAV_RESULT_DENIED
-            if name == "AUTO.MISSION" and not self.mission:
-                self._statustext(4, "Mission mode: no valid mission")
-                return M.MAV_RESULT_DENIED
-        else:
-            if name == "AUTO" and len(self.mission) < 2:
-                return M.MAV_RESULT_DENIED
-        if name in ("AUTO.MISSION", "AUTO") and self.behaviour() != MISSION:
-            if self.mission_current >= len(self.mission):
-                self.mission_current = 0
-        self._set_mode(name, now, "command")
-        return M.MAV_RESULT_ACCEPTED
-
-    def _handle_set_mode_msg(self, msg: Any, now: float) -> None:
-        if self.flavour == Flavour.PX4:
-            name = decode_mode(self.flavour, msg.custom_mode)
-        else:
-            name = decode_mode(self.flavour, msg.custom_mode)
-        if not name.startswith("UNKNOWN"):
-            self._try_mode(name, now)
-
-    # setpoints ---------------------------------------------------------
-    def _accept_setpoint(
-        self,
-        now: float,
-        pos: tuple[float, float, float] | None,
-        vel: tuple[float, float, float] | None,
-        msg_type: str,
-        acc: tuple[float, float, float] | None = None,
-    ) -> None:
-        self.last_setpoint_t = now
-        if pos is not None:
-            self.setpoints.append(
-                Setpoint(now, pos[0], pos[1], pos[2], msg_type, max(self._t_app, now), vel, acc)
-            )
-        beh = self.behaviour()
-        if beh != EXTERNAL:
-            return
-        if self.flavour == Flavour.ARDUPILOT and self.model.on_ground:
-            return  # ArduCopter needs NAV_TAKEOFF first
-        self.ext_target = pos
-        self.ext_velocity = vel
-        self.ext_accel = acc
-
-    @staticmethod
-    def _mask_parts(
-        mask: int,
-        vx: float,
-        vy: float,
-        vz: float,
-        afx: float = 0.0,
-        afy: float = 0.0,
-        afz: float = 0.0,
-    ) -> tuple[bool, Any, Any]:
-        """POSITION_TARGET_TYPEMASK (common.xml; a set bit means "ignore"): bits 0-2
-        position, 3-5 velocity, 6-8 acceleration, 9 the acceleration fields are a force
-        (not supported: ignored), 10 yaw, 11 yaw rate (the mock yaws along its velocity).
-        A vector is used when none of its three bits is set and all its values are finite.
-        Returns (position used, velocity or None, acceleration or None)."""
-        pos_ok = not mask & 0b111
-        vel = None if mask & 0b111000 else (vx, vy, vz)
-        if vel is not None and not all(math.isfinite(v) for v in vel):
-            vel = None
-        acc = None if mask & 0b1_1100_0000 or mask & (1 << 9) else (afx, afy, afz)
-        if acc is not None and not all(math.isfinite(a) for a in acc):
-            acc = None
-        return pos_ok, vel, acc
-
-    def _handle_setpoint_local(self, msg: Any, now: float) -> None:
-        pos_ok, vel, acc = self._mask_parts(
-            msg.type_mask, msg.vx, msg.vy, msg.vz, msg.afx, msg.afy, msg.afz
-        )
-        pos = None
-        if pos_ok:
-            if msg.coordinate_frame == M.MAV_FRAME_LOCAL_NED:
-                pos = (msg.x, msg.y, msg.z)
-            elif msg.coordinate_frame == M.MAV_FRAME_LOCAL_OFFSET_NED:
-                n, e, d = self.model.position()
-                pos = (n + msg.x, e + msg.y, d + msg.z)
-            else:
-                return
-        if pos is None and vel is None:
-            return
-        self._accept_setpoint(now, pos, vel, "LOCAL_NED", acc)
-
-    def _handle_setpoint_global(self, msg: Any, now: float) -> None:
-        pos_ok, vel, acc = self._mask_parts(
-            msg.type_mask, msg.vx, msg.vy, msg.vz, msg.afx, msg.afy, msg.afz
-        )
-        pos = None
-        if pos_ok:
-            lat, lon = msg.lat_int / 1e7, msg.lon_int / 1e7
-            if msg.coordinate_frame == M.MAV_FRAME_GLOBAL_INT:
-                alt = msg.alt
-            elif msg.coordinate_frame in (
-                M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
-            ):
-                alt = self.origin.alt_m + msg.alt
-            else:
-                return
-            pos = geodetic_to_ned(self.origin, lat, lon, alt)
-        if pos is None and vel is None:
-            return
-        self._accept_setpoint(now, pos, vel, "GLOBAL_INT", acc)
-
-    # parameters ---------------------------------------------------------
-    def _send_param(self, index: int) -> None:
-        names = list(self.params)
-        name = names[index]
-        self.mav.param_value_send(
-            name.encode(), float(self.params[name]), M.MAV_PARAM_TYPE_REAL32, len(names), index
-        )
-
-    def _handle_param(self, msg: Any, t: str) -> None:
-        names = list(self.params)
-        if t == "PARAM_REQUEST_LIST":
-            for i in range(len(names)):
-                self._send_param(i)
-            return
-        pid = msg.param_id
-        if isinstance(pid, bytes):
-            pid = pid.decode(errors="ignore")
-        pid = pid.rstrip("\x00")
-        if t == "PARAM_REQUEST_READ":
-            if msg.param_index >= 0:
-                if msg.param_index < len(names):
-                    self._send_param(msg.param_index)
-            elif pid in self.params:
-                self._send_param(names.index(pid))
-            return
-        if pid in self.params:  # PARAM_SET
-            self.params[pid] = float(msg.param_value)
-            self._send_param(names.index(pid))
-
-    # missions ---------------------------------------------------------
-    def _handle_mission(self, msg: Any, t: str, now: float) -> None:
-        mav = self.mav
-        src_s, src_c = msg.get_srcSystem(), msg.get_srcComponent()
-        mtype = getattr(msg, "mission_type", 0)
-        if mtype not in (0, None) and t not in ("MISSION_ACK",):
-            if t == "MISSION_COUNT":
-                mav.mission_ack_send(src_s, src_c, M.MAV_MISSION_UNSUPPORTED, mtype)
-            elif t == "MISSION_REQUEST_LIST":
-                mav.mission_count_send(src_s, src_c, 0, mtype)
-            return
-        if t == "MISSION_COUNT":
-            if msg.count == 0:
-                self.mission = []
-                mav.mission_ack_send(src_s, src_c, M.MAV_MISSION_ACCEPTED, 0)
-                return
-            self._upload = {
-                "count": msg.count,
-                "items": [],
-                "src": (src_s, src_c),
-                "last_req_t": now,
-            }
-            mav.mission_request_int_send(src_s, src_c, 0, 0)
-        elif t in ("MISSION_ITEM_INT", "MISSION_ITEM"):
-            up = self._upload
-            if up is None:
-                if self.mission and msg.seq == len(self.mission) - 1:
-                    mav.mission_ack_send(src_s, src_c, M.MAV_MISSION_ACCEPTED, 0)
-                return
-            expected = len(up["items"])
-            if msg.seq != expected:
-                mav.mission_request_int_send(src_s, src_c, expected, 0)
-                return
-            up["items"].append(
-                _Item(
-                    msg.seq,
-                    msg.frame,
-                    msg.command,
-                    msg.param1,
-                    msg.param2,
-                    msg.param3,
-                    msg.param4,
-                    msg.x,
-                    msg.y,
-                    msg.z,
-                )
-            )
-            if len(up["items"]) == up["count"]:
-                self.mission = up["items"]
-                self._upload = None
-                self.mission_current = 1 if self.flavour == Flavour.ARDUPILOT else 0
-                self.events.append(Event(now, "mission", f"{len(self.mission)} items"))
-                mav.mission_ack_send(src_s, src_c, M.MAV_MISSION_ACCEPTED, 0)
-            else:
-                up["last_req_t"] = now
-                mav.mission_request_int_send(src_s, src_c, expected + 1, 0)
-        elif t == "MISSION_REQUEST_LIST":
-            mav.mission_count_send(src_s, src_c, len(self.mission), 0)
-        elif t in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
-            if 0 <= msg.seq < len(self.mission):
-                it = self.mission[msg.seq]
-                x = it.x if isinstance(it.x, int) else int(it.x * 1e7)
-                y = it.y if isinstance(it.y, int) else int(it.y * 1e7)
-                mav.mission_item_int_send(
-                    src_s,
-                    src_c,
-                    it.seq,
-                    it.frame,
-                    it.command,
-                    int(it.seq == self.mission_current),
-                    1,
-                    it.param1,
-                    it.param2,
-                    it.param3,
-                    it.param4,
-                    x,
-                    y,
-                    it.z,
-                    0,
-                )
-        elif t == "MISSION_CLEAR_ALL":
-            self.mission = []
-            self.mission_current = 0
-            mav.mission_ack_send(src_s, src_c, M.MAV_MISSION_ACCEPTED, 0)
-        elif t == "MISSION_SET_CURRENT":
-            if 0 <= msg.seq < len(self.mission):
-                self.mission_current = msg.seq
-                self._send_message(M.MAVLINK_MSG_ID_MISSION_CURRENT, now)
-
-    def resend_pending_request(self, now: float) -> None:
-        """Re-request the next mission item (called by the runner; covers lost packets)."""
-        up = self._upload
-        if up is None:
-            return
-        last = up.get("last_req_t", 0.0)
-        if now - last > 0.3:
-            up["last_req_t"] = now
-            src_s, src_c = up["src"]
-            self.mav.mission_request_int_send(src_s, src_c, len(up["items"]), 0)
