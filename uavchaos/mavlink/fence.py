@@ -166,9 +166,9 @@ class Fence:
             return StopPrediction(north_m, east_m, math.inf, True)
         dist = stopping_distance_m(speed, max_accel_mps2, max_jerk_mps3)
         region = self._inner if self.inside_margin(north_m, east_m) else self._free
-        if speed < 1e-6 or dist < 1e-9:
+        if speed == 0.0 or dist < 1e-9:  # stops where it is (to within 1 nm)
             inside = bool(shapely.intersects_xy(region, east_m, north_m))
-            return StopPrediction(north_m, east_m, 0.0, not inside)
+            return StopPrediction(north_m, east_m, dist, not inside)
         sn, se = north_m + dist * vn_mps / speed, east_m + dist * ve_mps / speed
         seg = LineString([(east_m, north_m), (se, sn)])
         return StopPrediction(sn, se, dist, not bool(region.covers(seg)))
