@@ -100,6 +100,37 @@ def test_fly_mission_mode_with_preset(capsys) -> None:
     assert rc == 0
     summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert summary["outcome"] == "completed" and summary["items"] == len(ap.mission)
+    # the preset is the fence: legs, corners and stops fitted inside it
+    assert summary["fence_unsafe"] == [] and summary["leg_speed_max_mps"] <= 10.0
+    assert summary["max_excursion_m"] <= 0.3
+
+
+@pytest.mark.timeout(90)
+def test_fly_preset_at_10_mps_defaults_to_the_multicopter_plan(capsys) -> None:
+    """``uavchaos fly --speed 10`` on a preset with an obstacle, no --model: the
+    multicopter plan with feed-forward and the predictive fence, flown by the mock's
+    cascade (airframe 4 m/s^2); the summary reports the excursion and fence events."""
+    from sitl_mock import VehicleLimits
+
+    airframe = VehicleLimits(
+        max_speed_mps=15.0, max_accel_mps2=4.0, max_climb_mps=8.0, max_descent_mps=6.0
+    )
+    ap, url = start_mock(
+        "px4", limits=airframe, dynamics="cascade", params={"MPC_XY_VEL_MAX": 15.0}
+    )
+    try:
+        argv = ["fly", "--connect", url, "--preset", "50m-1obs", "--speed", "10"]
+        rc = main(
+            [*argv, "--altitude", "4", "--max-time", "8", "--rate", "20", "--json", "--quiet"]
+        )
+    finally:
+        ap.close()
+    assert rc == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["outcome"] == "completed"
+    assert summary["model"] == "multicopter" and summary["speed_mps"] == 10.0
+    assert summary["feedforward"] == "velocity+acceleration" and summary["predictive_fence"]
+    assert summary["fence_events"] == [] and summary["max_excursion_m"] <= 0.3
 
 
 @pytest.mark.parametrize(

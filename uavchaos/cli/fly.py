@@ -307,7 +307,7 @@ def run(args: argparse.Namespace) -> int:
             from uavchaos.runtime import freeze_long_lived_objects
 
             freeze_long_lived_objects()
-            summary = asyncio.run(_fly_mission(args, samples, origin, geofence, key))
+            summary = asyncio.run(_fly_mission(args, samples, origin, geofence, key, fence))
     except MavlinkError as exc:
         sys.stderr.write(f"uavchaos fly: flight failed: {exc}\n")
         return 1
@@ -402,8 +402,10 @@ async def _fly_offboard(
 
 
 async def _fly_mission(
-    args: argparse.Namespace, samples: Any, origin: Any, fence: Any, key: Any
+    args: argparse.Namespace, samples: Any, origin: Any, fence: Any, key: Any, area: Any = None
 ) -> dict:
+    """Upload and fly in AUTO; with the area's fence (``area``) the decimation keeps every
+    leg, corner and stop inside it for the requested limits (docs/mavlink.md)."""
     from uavchaos.mavlink import Drone
     from uavchaos.mavlink.mission import MissionConfig, fly_mission
 
@@ -414,7 +416,15 @@ async def _fly_mission(
         report = await fly_mission(
             drone,
             samples,
-            MissionConfig(origin=origin, end_action=args.end, geofence=fence, speed_mps=args.speed),
+            MissionConfig(
+                origin=origin,
+                end_action=args.end,
+                geofence=fence,
+                speed_mps=args.speed,
+                fence=area,
+                max_accel_mps2=args.max_accel,
+                max_jerk_mps3=args.max_jerk,
+            ),
         )
     finally:
         await drone.close()
@@ -424,4 +434,12 @@ async def _fly_mission(
         "items": report.items_uploaded,
         "waypoints": len(report.waypoints),
         "waypoints_blocked": report.waypoints_blocked,
+        "leg_speed_min_mps": round(min(report.leg_speeds_mps), 2)
+        if report.leg_speeds_mps
+        else None,
+        "leg_speed_max_mps": round(max(report.leg_speeds_mps), 2)
+        if report.leg_speeds_mps
+        else None,
+        "fence_unsafe": report.unsafe,
+        "max_excursion_m": round(report.max_excursion_m, 3),
     }

@@ -142,6 +142,11 @@ class Fence:
             out = max(out, depth)
         return out
 
+    def covers(self, geometry: Any, *, shrunk: bool = True) -> bool:
+        """Whether a shapely geometry (x = east_m, y = north_m) lies in the fence region
+        shrunk by ``margin_m`` (``shrunk=False``: in the fence itself)."""
+        return bool((self._inner if shrunk else self._free).covers(geometry))
+
     def inside_margin(self, north_m: float, east_m: float) -> bool:
         """Inside the fence region shrunk by ``margin_m``."""
         return bool(shapely.intersects_xy(self._inner, east_m, north_m))
