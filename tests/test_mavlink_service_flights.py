@@ -167,3 +167,49 @@ def test_flights_are_kept_in_the_database_across_a_restart(tmp_path) -> None:
         assert lost["error"] == "the service stopped during the flight"
         assert c.delete(url).json()["status"] == "completed"  # over: nothing to end
         assert c.get(f"/v1/missions/{m['id']}/flights/00000000000000bb").status_code == 404
+
+
+@pytest.mark.timeout(120)
+def test_default_mission_flies_multicopter_with_feedforward_and_fence_metrics(tmp_path) -> None:
+    """A default service mission (vehicle.model multicopter) at 10 m/s flown by the mock's
+    PX4 cascade: position+velocity+acceleration setpoints (0x0C00), the predictive fence
+    on, no fence events; metrics.json carries the latest flight's excursion and fence
+    events (null before any flight)."""
+    from sitl_mock import VehicleLimits
+    from uavchaos.mavlink.vehicle import POSITION_VELOCITY_ACCEL_MASK
+
+    airframe = VehicleLimits(
+        max_speed_mps=15.0, max_accel_mps2=4.0, max_climb_mps=8.0, max_descent_mps=6.0
+    )
+    ap, url = start_mock(
+        "px4", limits=airframe, dynamics="cascade", params={"MPC_XY_VEL_MAX": 15.0}
+    )
+    body = small_mission(
+        origin=ORIGIN,
+        area={"kind": "rectangle", "width_east_m": 50.0, "height_north_m": 40.0},
+        vehicle={"speed_mps": 10.0, "altitude_m": 4.0},
+        sensor={"range_m": 2.0},
+        stop={"target_coverage": None, "max_time_s": 8.0},
+    )
+    try:
+        with client(tmp_path) as c:
+            m = create(c, body)
+            assert m["request"]["vehicle"]["model"] == "multicopter"
+            metrics_url = f"/v1/missions/{m['id']}/artifacts/metrics.json"
+            assert c.get(metrics_url).json()["flight"] is None
+            r = c.post(f"/v1/missions/{m['id']}/flights", json={"connection": url, "rate_hz": 20})
+            assert r.status_code == 201, r.text
+            furl = f"/v1/missions/{m['id']}/flights/{r.json()['id']}"
+            done = _poll(c, furl, lambda f: f["status"] in ("completed", "failed"), tries=1600)
+            assert done["status"] == "completed", done
+            assert done["feedforward"] == "velocity+acceleration" and done["predictive_fence"]
+            assert done["fence_events"] == [] and done["max_excursion_m"] <= 0.3
+            flight = c.get(metrics_url).json()["flight"]
+    finally:
+        ap.close()
+    masks = {r.msg.type_mask for r in ap.received_of("SET_POSITION_TARGET_LOCAL_NED")}
+    assert POSITION_VELOCITY_ACCEL_MASK in masks
+    assert flight["id"] == done["id"] and flight["status"] == "completed"
+    assert flight["max_excursion_m"] == done["max_excursion_m"]
+    assert flight["fence_events_count"] == 0 and flight["fence_events"] == []
+    assert flight["predictive_fence"] and flight["feedforward"] == "velocity+acceleration"

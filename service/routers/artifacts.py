@@ -19,7 +19,7 @@ from enum import StrEnum
 from typing import Annotated, Any
 
 import numpy as np
-from fastapi import APIRouter, HTTPException, Query, Response
+from fastapi import APIRouter, HTTPException, Query, Request, Response
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import StreamingResponse
 
@@ -177,6 +177,7 @@ def plan_metrics(
     },
 )
 async def get_artifact(
+    request: Request,
     row: MissionRowDep,
     name: ArtifactName,
     registry: RegistryDep,
@@ -240,4 +241,26 @@ async def get_artifact(
             _cache[key] = data
             while len(_cache) > _CACHE_SIZE:
                 _cache.popitem(last=False)
+    if name is ArtifactName.metrics_json:  # the flight part is live: not cached
+        data = json.dumps({**json.loads(data), "flight": flight_metrics(request, row.id)}).encode()
     return Response(content=data, media_type=MEDIA[name], headers=headers)
+
+
+def flight_metrics(request: Request, mission_id: str) -> dict[str, Any] | None:
+    """The mission's latest flight as flown (reported positions): status, outcome,
+    max_excursion_m, fence events (count and list); None when it has no flight."""
+    from service.routers.flights import latest_flight
+
+    f = latest_flight(request, mission_id)
+    if f is None:
+        return None
+    return {
+        "id": f.id,
+        "status": f.status,
+        "outcome": f.outcome,
+        "predictive_fence": f.predictive_fence,
+        "feedforward": f.feedforward,
+        "max_excursion_m": f.max_excursion_m,
+        "fence_events_count": len(f.fence_events),
+        "fence_events": [e.model_dump() for e in f.fence_events],
+    }

@@ -120,6 +120,9 @@ class FlightOut(BaseModel):
     fence_action: str = "hold"
     fence_margin_m: float | None = None
     predictive_fence: bool = False
+    feedforward: str = Field(
+        "none", description="setpoint feed-forward: none, velocity, velocity+acceleration"
+    )
     max_excursion_m: float = Field(0.0, description="largest reported excursion outside")
     fence_events: list[FenceEventOut] = Field(default_factory=list)
     limits: dict[str, Any] | None = Field(
@@ -385,6 +388,7 @@ class Flight:
             fence_action=self.body.fence_action,
             fence_margin_m=None if self.fence is None else self.fence.margin_m,
             predictive_fence=bool(rep.predictive_fence) if rep is not None else False,
+            feedforward=rep.feedforward if rep is not None else "none",
             max_excursion_m=float(rep.max_excursion_m) if rep is not None else 0.0,
             fence_events=fence_events,
             limits=None if self.limits is None else self.limits.as_dict(),
@@ -461,6 +465,23 @@ async def create_flight(
     flight.persist()
     flight.task = asyncio.create_task(flight.run())
     return flight.out()
+
+
+def latest_flight(request: Request, mission_id: str) -> FlightOut | None:
+    """The mission's most recently created flight (live state when this process flies
+    it, else the stored one); None when it has none."""
+    stored = request.app.state.store.flights(mission_id)  # oldest first, live ones too
+    live = _flights(request)
+    if stored:
+        flight = live.get(stored[-1].get("id", ""))
+        if flight is not None:
+            return flight.out()
+        try:
+            return FlightOut.model_validate(stored[-1])
+        except ValueError:
+            return None
+    mine = [f for f in live.values() if f.mission_id == mission_id]
+    return mine[-1].out() if mine else None
 
 
 def _stored_one(request: Request, mission_id: str, flight_id: str) -> FlightOut | None:
