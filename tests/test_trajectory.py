@@ -243,3 +243,34 @@ def test_an_area_too_small_to_brake_in_is_refused():
     assert "too small to brake" in str(exc.value)
     make_planner(env, Vehicle(speed_mps=15.0))  # the unicycle does not brake
     make_planner(env, Vehicle(speed_mps=4.0, model="multicopter"))
+
+
+def test_a_multicopter_transit_line_turns_only_every_turn_radius():
+    """The chaotic transit line of a multicopter takes steps of v^2/a (one map iterate
+    each), flown as straight pieces of v dt: far fewer turns than the thesis' line."""
+    env = Environment.rectangle(300.0, 300.0, start_ne=(5.0, 5.0))
+    cfg = PlannerConfig(seed=4, transit="logistic", techniques=("orientation", "chase"), c=3.0,
+                        block_steps=101)  # fmt: skip
+
+    def turns(vehicle: Vehicle) -> tuple[int, float]:
+        res = make_planner(env, vehicle, Sensor(10.0, "footprint"), cfg,
+                           StopCondition(0.5, max_time_s=3000.0)).run()  # fmt: skip
+        m = res.phase == "transit"
+        dn, de = np.diff(res.north_m), np.diff(res.east_m)
+        h = np.arctan2(dn, de)
+        bend = np.abs(np.angle(np.exp(1j * np.diff(h))))
+        both = m[1:-1] & m[2:]
+        return int(np.count_nonzero(bend[both] > 0.05)), float(np.sum(np.hypot(dn, de)[m[1:]]))
+
+    uni_turns, uni_len = turns(Vehicle(speed_mps=8.0))
+    mc_turns, mc_len = turns(Vehicle(speed_mps=8.0, model="multicopter"))
+    assert uni_turns / uni_len > 0.5  # the thesis' line turns at almost every 0.8 m step
+    assert mc_turns / mc_len < 1.5 / (8.0**2 / 3.0)  # about one turn per v^2/a = 21 m
+
+
+@pytest.mark.parametrize("value", [0, -2.0, "fast", True])
+def test_bad_transit_step_names_the_option(value):
+    with pytest.raises(InvalidInputError) as exc:
+        PlannerConfig(transit="logistic", techniques=("zoning",),
+                      extra={"transit_step_m": value})  # fmt: skip
+    assert exc.value.field == "planner.extra.transit_step_m"

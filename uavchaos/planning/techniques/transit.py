@@ -259,9 +259,16 @@ class MapWalker:
 
 
 def make_walker(
-    map_name: str, seed: int | None, speed_mps: float, dt_s: float, sign: str | int = "toward"
+    map_name: str,
+    seed: int | None,
+    speed_mps: float,
+    dt_s: float,
+    sign: str | int = "toward",
+    step_m: float | None = None,
 ) -> MapWalker:
-    """The transit map from its thesis initial state, perturbed by ``seed`` (as flows)."""
+    """The transit map from its thesis initial state, perturbed by ``seed`` (as flows).
+    Each map iterate is one step of ``step_m`` (default ``speed_mps * dt_s``, the
+    thesis' eq. 2.4)."""
     cls = get_system(map_name)
     state = np.asarray(cls.initial_state, dtype=np.float64).copy()
     if seed is not None:
@@ -269,7 +276,7 @@ def make_walker(
         state = state + rng.uniform(-0.02, 0.02, size=state.shape)
         if map_name == "logistic":
             state = np.clip(state, 1e-3, 1 - 1e-3)
-    return MapWalker(map_name, 0, state, speed_mps * dt_s, sign)
+    return MapWalker(map_name, 0, state, speed_mps * dt_s if step_m is None else step_m, sign)
 
 
 @dataclass
@@ -323,13 +330,40 @@ def retime(
     )  # fmt: skip
 
 
-def fly(planner, xs: np.ndarray, ys: np.ndarray, chunk: int = 256, phase: str = "transit"):
+def densify(
+    xs: np.ndarray, ys: np.ndarray, start_xy: tuple[float, float], max_step_m: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Split every segment of the path from ``start_xy`` longer than ``max_step_m`` into
+    equal straight pieces (the same path, sampled densely enough for coverage and
+    streaming)."""
+    px = np.concatenate(([start_xy[0]], xs))
+    py = np.concatenate(([start_xy[1]], ys))
+    seg = np.hypot(np.diff(px), np.diff(py))
+    n = np.maximum(1, np.ceil(seg / max_step_m - 1e-9).astype(np.int64))
+    if np.all(n == 1):
+        return xs, ys
+    k = np.repeat(np.arange(len(seg)), n)
+    frac = (np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n) + 1) / np.repeat(n, n)
+    return px[k] + frac * np.diff(px)[k], py[k] + frac * np.diff(py)[k]
+
+
+def fly(
+    planner,
+    xs: np.ndarray,
+    ys: np.ndarray,
+    chunk: int = 256,
+    phase: str = "transit",
+    max_step_m: float | None = None,
+):
     """Emit a free path (x = east, y = north) through ``planner.emit_path`` in chunks,
     re-timed at the vehicle speed, stopping early when the planner's stop condition
-    (coverage target or time limit) is met. Yields the blocks."""
+    (coverage target or time limit) is met. Yields the blocks. ``max_step_m``: split
+    longer segments (a line made of coarse steps)."""
     if xs.shape[0] == 0:
         return
     start = (float(planner.pos[0]), float(planner.pos[1]))
+    if max_step_m is not None:
+        xs, ys = densify(xs, ys, start, max_step_m)
     xs, ys, t = retime(xs, ys, start, planner.t_s, planner.vehicle.speed_mps)
     t_max = planner._t_max()
     for i in range(0, xs.shape[0], chunk):

@@ -555,6 +555,32 @@ def auto_window_m(shape: tuple[int, int], cell_m: float) -> float | None:
     return AUTO_WINDOW_CELLS * cell_m
 
 
+def _step_option(extra: Any) -> str | float:
+    """``extra["transit_step_m"]``: "auto" (default) or a step length in metres > 0."""
+    value = extra.get("transit_step_m", "auto")
+    if value == "auto":
+        return "auto"
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise InvalidInputError(
+            "planner.extra.transit_step_m", 'must be "auto" or a number of metres > 0'
+        )
+    return opt_float(extra, "transit_step_m", 1.0, 0.0, 1e4, lo_open=True)
+
+
+def transit_step_m(option: str | float, vehicle: Any, dt_s: float) -> float | None:
+    """The chaotic transit line's step: None for the thesis' ``v * dt`` (eq. 2.4). With
+    "auto" a multicopter steps ``max(v dt, v^2 / a)``: every map iterate turns the line by
+    up to 180 degrees, so steps of the vehicle's turn radius let it fly the line at speed
+    instead of braking at every metre (docs/flight.md); the unicycle keeps the thesis."""
+    v = float(vehicle.speed_mps)
+    if option == "auto":
+        if not getattr(vehicle, "dynamic", False):
+            return None
+        step = max(v * dt_s, v * v / float(vehicle.max_accel_mps2))
+        return None if step <= v * dt_s else step
+    return float(option)
+
+
 def _window_option(extra: Any) -> str | float | None:
     """``extra["frontier_window_m"]``: "auto" (default), None / "none" (whole map) or a
     positive number of metres."""
@@ -589,6 +615,7 @@ class MapZoning:
         self.full_density = opt_float(ex, "zone_full_density", 1.0, 0.0, 1.0, lo_open=True)
         self.transit_sign = opt_choice(ex, "transit_sign", "toward", ("toward", 1, -1))
         self.map_name = config.transit or "logistic"
+        self.transit_step = _step_option(ex)
         self.seed = config.seed
         self.chain = opt_int(ex, "frontier_chain", 1, 1, 100_000)
         self.frontier = {
@@ -612,13 +639,13 @@ class MapZoning:
         self._build_static(planner)
         if self.frontier["window_m"] == "auto":
             self.frontier["window_m"] = auto_window_m(planner.grid.shape, planner.grid.cell_m)
+        v, dt = planner.vehicle.speed_mps, planner.config.dt_s
+        step = transit_step_m(self.transit_step, planner.vehicle, dt)
         self._walker = make_walker(
-            self.map_name,
-            self.seed,
-            planner.vehicle.speed_mps,
-            planner.config.dt_s,
-            self.transit_sign,
+            self.map_name, self.seed, v, dt, self.transit_sign, None if step is None else step
         )
+        #: a line of coarse steps is split into steps of v * dt when flown
+        self._fly_step = None if step is None else v * dt
 
     # The zones and the per-cell centres / free-region mask depend only on the planner's
     # fixed geometry: a planner checkpoint (deepcopy) shares them, a pickled one leaves
@@ -695,7 +722,7 @@ class MapZoning:
             for cand in ranked:
                 start = (float(planner.pos[0]), float(planner.pos[1]))
                 leg = plan_transit(planner.free_space, self._walker, start, cand.goal_xy, th)
-                yield from fly(planner, leg.xs, leg.ys)
+                yield from fly(planner, leg.xs, leg.ys, max_step_m=self._fly_step)
                 if planner._stopped():
                     return leg.reached
                 if leg.reached:
