@@ -72,6 +72,12 @@ def planner_specs() -> dict[str, dict[str, Any]]:
                            "extra": chase(30)},
         "best chase (1000 legs)": {**hybrid, "techniques": ("orientation", "frontier"),
                                    "extra": dict(BEST_CHASE)},
+        # ours at speed: the best chase with its goal distance in cells, not metres
+        "chase at speed (1000 legs, goals >= 2.5 cells)": {
+            **hybrid, "techniques": ("orientation", "frontier"),
+            "extra": chase(1000, frontier_size_power=0.0, frontier_min_cells=1),
+            "min_goal_cells": 2.5,
+        },
         "boustrophedon sweep": {"baseline": "boustrophedon"},
         "random walk": {"baseline": "random"},
     }  # fmt: skip
@@ -217,6 +223,9 @@ def _make(env: Any, vehicle: Any, sensor: Any, spec: dict[str, Any], seed: int, 
     spec = dict(spec)
     if "baseline" in spec:
         return make_baseline(spec["baseline"], env, vehicle, sensor, stop, seed)
+    cells = spec.pop("min_goal_cells", None)
+    if cells is not None:
+        spec["extra"] = {**spec["extra"], "frontier_min_m": cells * sensor.cell_size_m}
     spec["techniques"] = tuple(spec.get("techniques", ()))
     return make_planner(env, vehicle, sensor, PlannerConfig(seed=seed, **spec), stop)
 
@@ -272,6 +281,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--planners", default="all", help="comma list of planner names, or all")
     p.add_argument("--cache", default="out/bench_cache/flight.pkl", help="'' to disable")
     p.add_argument("--no-run", action="store_true", help="report from the cache only")
+    p.add_argument("--skip-speed", action="store_true", help="skip the planning-speed check")
     p.add_argument(
         "--mavlink-check",
         action="store_true",
@@ -421,6 +431,8 @@ def run(args: argparse.Namespace) -> int:
     md = report(results, args.seeds, fields, speeds, names, time.perf_counter() - t0)
     figs = figures(fields, speeds, names, results)
     md += "\n" + "\n".join(f"![{c}]({p})" for p, c in figs) + "\n"
+    if not args.skip_speed:
+        md += "\n" + speed_check() + "\n"
     if args.mavlink_check:
         md += "\n" + mavlink_check() + "\n"
     RESULTS_DIR.mkdir(parents=True, exist_ok=True)
@@ -506,6 +518,117 @@ def track_figure(run: FlightRun, path: Path) -> tuple[str, str]:
     return (f"figures/{path.name}", "plan and flown track with the fence")
 
 
+def _plan_wall(env: Any, vehicle: Any, cfg: dict[str, Any], seed: int) -> tuple[float, float]:
+    """(wall s, simulated s) of one plan of ``env`` to 90 %."""
+    from uavchaos.planning.planner import PlannerConfig, make_planner
+    from uavchaos.planning.types import Sensor, StopCondition
+
+    p = make_planner(env, vehicle, Sensor(1.0), PlannerConfig(seed=seed, **cfg), StopCondition(0.9))
+    t = time.perf_counter()
+    res = p.run()
+    return time.perf_counter() - t, float(res.t_s[-1])
+
+
+def speed_check(seeds: Sequence[int] = (1, 2, 3)) -> str:
+    """Planning cost of the multicopter model: wall time per simulated second of a plan of
+    the 200 m preset to 90 %, multicopter over unicycle (median of ``seeds``, warm)."""
+    import gc
+
+    from uavchaos.planning.environment import get_preset
+    from uavchaos.planning.types import Vehicle
+
+    env = get_preset("200m-0obs")
+    configs = {
+        "standard Arnold": {"system": "arnold", "index": 3},
+        "thesis hybrid": {"system": "arnold", "index": 3, "transit": "logistic",
+                          "techniques": ("orientation", "zoning"), "c": 0.65},
+    }  # fmt: skip
+    rows = []
+    worst = 0.0
+    for name, cfg in configs.items():
+        for v in (1.0, 5.0, 10.0):
+            rate: dict[str, list[float]] = {"unicycle": [], "multicopter": []}
+            for seed in seeds:
+                for model in ("unicycle", "multicopter"):
+                    vehicle = Vehicle(speed_mps=v, model=model)
+                    _plan_wall(env, vehicle, cfg, seed)  # warm: compiled kernels, caches
+                    gc.collect()
+                    wall, sim = _plan_wall(env, vehicle, cfg, seed)
+                    rate[model].append(wall / sim)
+            uni, mc = float(np.median(rate["unicycle"])), float(np.median(rate["multicopter"]))
+            worst = max(worst, mc / uni)
+            rows.append([name, f"{v:g}", f"{uni * 1e6:.1f}", f"{mc * 1e6:.1f}", f"{mc / uni:.2f}"])
+    return (
+        "## Planning speed of the multicopter model\n\n"
+        "Wall time per simulated second of a plan of 200m-0obs to 90 % (thesis sensor, "
+        f"1 m), median of seeds {', '.join(map(str, seeds))}, each planned once warm. Target "
+        f"<= 2 x the unicycle; worst ratio **{worst:.2f} x**.\n\n"
+        + md_table(
+            [
+                "planner",
+                "v (m/s)",
+                "unicycle (us per sim-s)",
+                "multicopter (us per sim-s)",
+                "ratio",
+            ],
+            rows,
+        )  # fmt: skip
+    )
+
+
 def mavlink_check() -> str:
-    """Not run yet: filled in by the MAVLink cross-check (real time against the mock)."""
-    return ""
+    """One configuration flown in real time over MAVLink against the mock (PX4 flavour,
+    cascade dynamics) next to the simulated-time harness: the harness is what the bench
+    trusts, this shows it agrees with a real link."""
+    import asyncio
+
+    from sitl_mock import MockAutopilot, MockConfig
+    from sitl_mock.model import VehicleLimits
+    from uavchaos.mavlink.fence import Fence
+    from uavchaos.mavlink.streamer import FlightConfig, fly_offboard
+    from uavchaos.planning.planner import PlannerConfig, make_planner
+    from uavchaos.planning.types import Sensor, StopCondition, Vehicle
+
+    env = field_environment("50m-5obs")
+    sensor = Sensor(1.0)
+    vehicle = Vehicle(speed_mps=10.0, model="multicopter")
+    dur = 120.0
+
+    def planner():
+        return make_planner(env, vehicle, sensor, PlannerConfig(seed=1),
+                            StopCondition(None, max_time_s=dur))  # fmt: skip
+
+    sim = simulate_flight(_samples(planner()), env, sensor, max_time_s=dur, target=1.01)
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    cfg = MockConfig(
+        remote=("127.0.0.1", port), dynamics="cascade",
+        limits=VehicleLimits(max_speed_mps=20.0, max_accel_mps2=AIRFRAME_ACCEL_MPS2),
+        params={"MPC_XY_VEL_MAX": 20.0},
+    )  # fmt: skip
+    with MockAutopilot(cfg).start():
+        fence = Fence.from_environment(env)
+        flight = FlightConfig(rate_hz=RATE_HZ, fence=fence, max_accel_mps2=3.0, max_jerk_mps3=4.0)
+        report = asyncio.run(fly_offboard(f"udpin://127.0.0.1:{port}", planner().samples(), flight))
+    rep = np.array([(n, e) for _, n, e, _ in report.reported])
+    exc = max((fence.excursion_m(n, e) for n, e in rep), default=0.0)
+    return (
+        "## Cross-check: simulated time vs a real MAVLink link\n\n"
+        f"standard Arnold, 50m-5obs, 10 m/s, seed 1, {dur:.0f} s of plan, flown once by "
+        "`simulate_flight` and once in real time through `OffboardFlight` against "
+        "`MockAutopilot` (PX4 flavour, cascade, airframe "
+        f"{AIRFRAME_ACCEL_MPS2:g} m/s^2, {RATE_HZ:g} Hz setpoints, {TELEMETRY_HZ:g} Hz "
+        "telemetry).\n\n"
+        + md_table(
+            ["", "simulated time", "MAVLink, real time"],
+            [
+                ["max excursion (m)", f"{sim.max_excursion_m:.3f}", f"{exc:.3f}"],
+                ["predicted-fence events", str(sim.fence_events), str(len(report.fence_events))],
+                ["outcome", "-", str(getattr(report, "outcome", "-"))],
+            ],
+        )  # fmt: skip
+        + "\n"
+    )
