@@ -5,10 +5,13 @@
 2. Starts the bundled mock autopilot (PX4 flavour, UDP on loopback) and the mission
    service (uvicorn on a free loopback port, SQLite file ``out/demo.sqlite3``), creates a
    surveillance mission over a 150 m x 100 m field with a no-fly zone (hybrid
-   Arnold-Logistic planner, 10 m/s, 6 m camera footprint), flies it through
-   ``POST /v1/missions/{id}/flights`` (arm, take-off, OFFBOARD, setpoint stream, land),
-   shows the live coverage measured from the vehicle's reported positions with a progress
-   bar, and writes ``out/flight.png`` of the flown path.
+   Arnold-Logistic planner, 10 m/s, multicopter model: 3 m/s^2, 4 m/s^3, 6 m camera
+   footprint), flies it through ``POST /v1/missions/{id}/flights`` (arm, take-off,
+   OFFBOARD, position+velocity+acceleration setpoints at 20 Hz, predictive fence, land)
+   on the mock's PX4 cascade (airframe 4 m/s^2, MPC_XY_VEL_MAX 15), shows the live
+   coverage measured from the vehicle's reported positions with a progress bar, prints
+   the largest excursion outside the fence and the fence events, and writes
+   ``out/flight.png``: the fence (area, no-fly zone, margin), the plan and the flown track.
 
 ``python -m uavchaos.demo --plan-only`` does step 1 only; ``--flight-s`` bounds step 2.
 """
@@ -16,6 +19,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import socket
 import sys
 import threading
@@ -73,7 +77,13 @@ def mission_body(flight_s: float) -> dict:
         ],
         "start": {"north_m": 5.0, "east_m": 5.0},
         "origin": ORIGIN,
-        "vehicle": {"speed_mps": 10.0, "altitude_m": 15.0},
+        "vehicle": {
+            "speed_mps": 10.0,
+            "altitude_m": 15.0,
+            "model": "multicopter",
+            "max_accel_mps2": 3.0,
+            "max_jerk_mps3": 4.0,
+        },
         "sensor": {"range_m": 6.0, "model": "footprint"},
         "planner": {
             "system": "arnold",
@@ -95,18 +105,25 @@ def flight_step(flight_s: float) -> int:
 
     from service.config import Settings
     from service.main import create_app
-    from sitl_mock import MockAutopilot, MockConfig
-    from uavchaos.planning.coverage import CoverageGrid
+    from sitl_mock import MockAutopilot, MockConfig, VehicleLimits
     from uavchaos.planning.environment import Environment
-    from uavchaos.planning.types import Sensor
-    from uavchaos.plotting import plot_coverage
+    from uavchaos.plotting import plot_flight
 
     print("== 2/2 fly: mock PX4 autopilot + mission service + MAVLink streamer", flush=True)
     OUT.mkdir(exist_ok=True)
     db = OUT / "demo.sqlite3"
     db.unlink(missing_ok=True)
     mav_port = _free_udp_port()
-    autopilot = MockAutopilot(MockConfig(remote=("127.0.0.1", mav_port))).start()
+    airframe = VehicleLimits(max_speed_mps=15.0, max_accel_mps2=4.0, max_climb_mps=4.0)
+    autopilot = MockAutopilot(
+        MockConfig(
+            remote=("127.0.0.1", mav_port),
+            limits=airframe,
+            dynamics="cascade",
+            params={"MPC_XY_VEL_MAX": 15.0},
+            telemetry_hz=20.0,
+        )
+    ).start()
     http_port = _free_tcp_port()
     settings = Settings(host="127.0.0.1", port=http_port, db_path=db, log_level="warning")
     server = uvicorn.Server(
@@ -135,7 +152,7 @@ def flight_step(flight_s: float) -> int:
             )
             r = client.post(
                 f"/v1/missions/{mission['id']}/flights",
-                json={"connection": f"udpin://127.0.0.1:{mav_port}", "rate_hz": 10},
+                json={"connection": f"udpin://127.0.0.1:{mav_port}", "rate_hz": 20},
             )
             r.raise_for_status()
             furl = f"/v1/missions/{mission['id']}/flights/{r.json()['id']}"
@@ -170,40 +187,65 @@ def flight_step(flight_s: float) -> int:
                     )
                 if flight["status"] in ("completed", "failed", "cancelled"):
                     break
-                time.sleep(0.1)
+                time.sleep(0.05)
             bar.close()
             status = client.get(f"/v1/missions/{mission['id']}").json()
+            flown = max(1, int(status.get("total_samples") or status.get("samples") or 1))
+            plan = [
+                json.loads(line)
+                for line in client.get(
+                    f"/v1/missions/{mission['id']}/waypoints", params={"limit": flown}
+                ).text.splitlines()
+                if line.strip()
+            ]
     finally:
         server.should_exit = True
         thread.join(10.0)
         autopilot.close()
+    events = flight.get("fence_events") or []
+    excursion = float(flight.get("max_excursion_m") or 0.0)
     print(
-        f"flight {flight.get('status')}: {flight.get('setpoints_sent')} setpoints sent, "
-        f"{flight.get('setpoints_blocked')} blocked by the geofence; coverage from reported "
-        f"positions {100 * flight.get('coverage', 0):.1f} %, plan "
+        f"flight {flight.get('status')} ({flight.get('outcome')}): "
+        f"{flight.get('setpoints_sent')} setpoints sent "
+        f"({flight.get('feedforward')} feed-forward), {flight.get('setpoints_blocked')} "
+        f"blocked by the geofence; coverage from reported positions "
+        f"{100 * flight.get('coverage', 0):.1f} %, plan "
         f"{100 * status['progress']['coverage']:.1f} % at the end of the generated plan"
     )
+    print(
+        f"fence: max excursion {excursion:.2f} m outside (reported positions), "
+        f"{len(events)} fence events, predictive fence "
+        f"{'on' if flight.get('predictive_fence') else 'off'}, margin "
+        f"{flight.get('fence_margin_m')} m"
+    )
+    for ev in events[:5]:
+        print(f"  {ev['kind']} at ({ev['north_m']:.1f} N, {ev['east_m']:.1f} E)")
     if len(track_n) > 1:
+        from shapely.geometry import box
+
         env = Environment.rectangle(
             150.0,
             100.0,
-            obstacles=[__import__("shapely").geometry.box(60, 40, 90, 65)],
+            obstacles=[box(60, 40, 90, 65)],
             start_ne=(5.0, 5.0),
             name="demo field",
         )
-        grid = CoverageGrid(env, Sensor(range_m=6.0, model="footprint"))
-        grid.add_path(np.asarray(track_n), np.asarray(track_e))
-        plot_coverage(
+        plot_flight(
             env,
+            np.asarray([w["north_m"] for w in plan]),
+            np.asarray([w["east_m"] for w in plan]),
             np.asarray(track_n),
             np.asarray(track_e),
-            grid.covered,
-            grid,
             OUT / "flight.png",
-            free_mask=grid.free,
-            title=f"flown path (reported positions): {100 * grid.fraction:.1f} %",
+            fence_margin_m=flight.get("fence_margin_m"),
+            fence_events_ne=[(ev["north_m"], ev["east_m"]) for ev in events],
+            title=(
+                "10 m/s multicopter plan flown on the mock PX4 cascade\nmax excursion "
+                f"{excursion:.2f} m, {len(events)} fence events, coverage "
+                f"{100 * flight.get('coverage', 0):.1f} %"
+            ),
         )
-        print(f"flown path: {OUT / 'flight.png'}")
+        print(f"fence, plan and flown track: {OUT / 'flight.png'}")
     return 0 if flight.get("status") == "completed" else 1
 
 

@@ -146,3 +146,113 @@ def plot_coverage(
     finally:
         plt.close(fig)
     return path_png
+
+
+def plot_flight(
+    env: Environment,
+    plan_north_m: np.ndarray,
+    plan_east_m: np.ndarray,
+    track_north_m: np.ndarray,
+    track_east_m: np.ndarray,
+    path_png: str | Path | IO[bytes],
+    *,
+    fence_margin_m: float | None = None,
+    fence_events_ne: list[tuple[float, float]] | None = None,
+    title: str | None = None,
+    dpi: int = 120,
+) -> str | Path | IO[bytes]:
+    """A flight: the fence (area outline, no-fly zones and, dashed, the area shrunk and
+    the zones grown by ``fence_margin_m``), the plan (grey) and the flown track (the
+    vehicle's reported positions, blue); fence events as red crosses. x = east_m."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Polygon as MplPolygon
+
+    def rings(geom: Any) -> list[np.ndarray]:
+        polys = getattr(geom, "geoms", [geom])
+        out = []
+        for p in polys:
+            if p.is_empty:
+                continue
+            out.append(np.asarray(p.exterior.coords))
+            out.extend(np.asarray(r.coords) for r in p.interiors)
+        return out
+
+    fig, ax = plt.subplots(figsize=(7.2, 6.4), dpi=dpi)
+    try:
+        ax.add_patch(
+            MplPolygon(
+                np.asarray(env.area.exterior.coords),
+                closed=True,
+                fill=False,
+                edgecolor="black",
+                linewidth=1.4,
+                zorder=2,
+                label="fence: area",
+            )
+        )
+        for k, obs in enumerate(env.obstacles):
+            ax.add_patch(
+                MplPolygon(
+                    np.asarray(obs.exterior.coords),
+                    closed=True,
+                    facecolor="#f4c7c3",
+                    edgecolor="#c0392b",
+                    hatch="//",
+                    linewidth=1.0,
+                    zorder=2,
+                    label="fence: no-fly zone" if k == 0 else None,
+                )
+            )
+        if fence_margin_m:
+            inner = env.area.buffer(-fence_margin_m, join_style="mitre")
+            for obs in env.obstacles:
+                inner = inner.difference(obs.buffer(fence_margin_m, join_style="mitre"))
+            for j, ring in enumerate(rings(inner)):
+                ax.plot(
+                    ring[:, 0],
+                    ring[:, 1],
+                    color="#7f8c8d",
+                    linestyle="--",
+                    linewidth=0.7,
+                    zorder=2,
+                    label=f"fence margin {fence_margin_m:g} m" if j == 0 else None,
+                )
+        ax.plot(
+            np.asarray(plan_east_m),
+            np.asarray(plan_north_m),
+            color="#f0a030",
+            linewidth=3.0,
+            alpha=0.6,
+            solid_capstyle="round",
+            zorder=3,
+            label="plan",
+        )
+        ax.plot(
+            np.asarray(track_east_m),
+            np.asarray(track_north_m),
+            color="#1f4e9c",
+            linewidth=0.9,
+            zorder=4,
+            label="flown (reported positions)",
+        )
+        if fence_events_ne:
+            ev = np.asarray(fence_events_ne, float)
+            ax.scatter(ev[:, 1], ev[:, 0], marker="x", color="red", zorder=5, label="fence event")
+        minx, miny, maxx, maxy = env.area.bounds
+        pad = 0.04 * max(maxx - minx, maxy - miny)
+        ax.set_xlim(minx - pad, maxx + pad)
+        ax.set_ylim(miny - pad, maxy + pad)
+        ax.set_aspect("equal")
+        ax.set_xlabel("east (m)")
+        ax.set_ylabel("north (m)")
+        ax.legend(loc="upper right", fontsize=7, framealpha=0.9)
+        if title:
+            ax.set_title(title, fontsize=9)
+        fig.tight_layout()
+        fig.savefig(path_png, format="png")
+    finally:
+        plt.close(fig)
+    return path_png
