@@ -128,13 +128,27 @@ def test_multicopter_plans_are_trackable_over_random_areas(
         return
     res = planner.run()
     check_trackable(res, vehicle, planner.free_space.geometry)
-    # the same path (positions) as the unicycle plan, duplicates aside, re-timed
-    ref = twin.run()
-    keep = np.r_[True, np.hypot(np.diff(ref.north_m), np.diff(ref.east_m)) > 1e-9]
-    n = len(res.t_s)
-    np.testing.assert_array_equal(res.north_m, ref.north_m[keep][:n])
-    np.testing.assert_array_equal(res.coverage, ref.coverage[keep][:n])
+    # the same path (positions) as the unicycle plan, re-timed
+    assert_same_path(res, twin.run())
     assert res.t_s[-1] <= 400.0 + 1e-9
+
+
+def assert_same_path(res, ref) -> None:
+    """``res`` visits the unicycle plan's samples in order (duplicates dropped) with the
+    same coverage; any other sample is the midpoint of the chord between its neighbours
+    (added between two samples at rest)."""
+    keep = np.r_[True, np.hypot(np.diff(ref.north_m), np.diff(ref.east_m)) > 1e-9]
+    rn, re, rc = ref.north_m[keep], ref.east_m[keep], ref.coverage[keep]
+    j = 0
+    for i in range(len(res.t_s)):
+        if j < len(rn) and res.north_m[i] == rn[j] and res.east_m[i] == re[j]:
+            assert res.coverage[i] == rc[j]
+            j += 1
+            continue
+        assert 0 < i < len(res.t_s) - 1, f"sample {i} is not on the unicycle path"
+        assert res.north_m[i] == pytest.approx(0.5 * (res.north_m[i - 1] + res.north_m[i + 1]))
+        assert res.east_m[i] == pytest.approx(0.5 * (res.east_m[i - 1] + res.east_m[i + 1]))
+    assert j >= len(rn) - 1 or res.t_s[-1] >= 399.0  # all of it, unless the time limit cut
 
 
 @pytest.mark.parametrize("name", ["boustrophedon", "random", "levy"])
@@ -274,3 +288,28 @@ def test_bad_transit_step_names_the_option(value):
         PlannerConfig(transit="logistic", techniques=("zoning",),
                       extra={"transit_step_m": value})  # fmt: skip
     assert exc.value.field == "planner.extra.transit_step_m"
+
+
+def test_two_stops_in_a_row_get_a_midpoint_and_stay_finite():
+    """A path that reverses twice in a row (back and forth along an edge, as a transit
+    push-out can) has two samples at rest next to each other: the shaper adds the chord's
+    midpoint so the interval between them can be flown."""
+    from uavchaos.planning.freespace import build_free_space
+    from uavchaos.planning.trajectory import TrajectoryShaper
+    from uavchaos.planning.types import SampleBlock
+
+    env = Environment.rectangle(60.0, 60.0, start_ne=(30.0, 10.0))
+    fs = build_free_space(env, 0.5, 0.5, 1.0)
+    north = np.array([30.0, 30.0, 30.0, 30.0, 30.0, 30.0, 30.0])
+    east = np.array([10.0, 11.0, 12.0, 11.5, 12.2, 13.0, 14.0])  # reversals at 2 and 3
+    blk = SampleBlock(np.arange(7.0), north, east, np.full(7, -10.0), np.linspace(0, 0.1, 7))
+    vehicle = Vehicle(speed_mps=5.0, model="multicopter")
+    shaper = TrajectoryShaper(fs, vehicle)
+    out = list(shaper.shape([blk]))
+    t = np.concatenate([b.t_s for b in out])
+    assert np.all(np.isfinite(t)) and np.all(np.diff(t) > 0)
+    assert shaper.midpoints == 1
+    e = np.concatenate([b.east_m for b in out])
+    assert len(e) == 8 and e[3] == pytest.approx(11.75)
+    a = np.hypot(np.concatenate([b.an_mps2 for b in out]), np.concatenate([b.ae_mps2 for b in out]))
+    assert a.max() <= vehicle.max_accel_mps2 + TOL

@@ -259,6 +259,8 @@ class TrajectoryShaper:
         self.finished = False
         self._lap0 = True
         self._last_cov = 0.0
+        #: chord midpoints added between two samples at rest (see :meth:`_process`)
+        self.midpoints = 0
 
     # -- input ------------------------------------------------------------------------
     def _push(self, block: SampleBlock) -> None:
@@ -338,10 +340,34 @@ class TrajectoryShaper:
         else:
             v0, t0 = 0.0, 0.0
         v = np.empty(n)
-        profile_kernel(
-            x, y, tx, ty, rev, v0, self.vmax, self.amax, self.jmax, self.delay,
-            *self.free_space.arrays, v,
-        )  # fmt: skip
+        for _ in range(3):
+            profile_kernel(
+                x, y, tx, ty, rev, v0, self.vmax, self.amax, self.jmax, self.delay,
+                *self.free_space.arrays, v,
+            )  # fmt: skip
+            # an interval between two samples that must both be at rest (reversals, a
+            # stop at the start or end, no room ahead) cannot be flown with one constant
+            # acceleration: add its midpoint (on the chord, which is free), profile again
+            rest = v == 0.0
+            gap = np.flatnonzero(rest[:-1] & rest[1:])
+            if not final:
+                gap = gap[gap < n - 2]  # the buffer's provisional end is decided later
+            if not gap.size:
+                break
+            at = gap + 1
+            cx, cy = x[gap + 1] - x[gap], y[gap + 1] - y[gap]
+            chord = np.hypot(cx, cy)
+            x = np.insert(x, at, 0.5 * (x[gap] + x[gap + 1]))
+            y = np.insert(y, at, 0.5 * (y[gap] + y[gap + 1]))
+            d = np.insert(d, at, d[gap])
+            c = np.insert(c, at, c[gap])
+            ph = np.insert(ph, at, ph[gap])
+            tx = np.insert(tx, at, cx / chord)
+            ty = np.insert(ty, at, cy / chord)
+            rev = np.insert(rev, at, False)
+            n = len(x)
+            v = np.empty(n)
+            self.midpoints += int(gap.size)
         t = np.empty(n)
         vx = np.empty(n)
         vy = np.empty(n)
