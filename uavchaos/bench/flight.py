@@ -613,15 +613,17 @@ def mavlink_check() -> str:
         fence = Fence.from_environment(env)
         flight = FlightConfig(rate_hz=RATE_HZ, fence=fence, max_accel_mps2=3.0, max_jerk_mps3=4.0)
         report = asyncio.run(fly_offboard(f"udpin://127.0.0.1:{port}", planner().samples(), flight))
-    rep = np.array([(n, e) for _, n, e, _ in report.reported])
-    exc = max((fence.excursion_m(n, e) for n, e in rep), default=0.0)
+    exc = report.max_excursion_m  # while the plan is flown (the streamer's own measure)
     return (
         "## Cross-check: simulated time vs a real MAVLink link\n\n"
         f"standard Arnold, 50m-5obs, 10 m/s, seed 1, {dur:.0f} s of plan, flown once by "
         "`simulate_flight` and once in real time through `OffboardFlight` against "
         "`MockAutopilot` (PX4 flavour, cascade, airframe "
         f"{AIRFRAME_ACCEL_MPS2:g} m/s^2, {RATE_HZ:g} Hz setpoints, {TELEMETRY_HZ:g} Hz "
-        "telemetry).\n\n"
+        "telemetry). The MAVLink excursion is the streamer's own, over the reported positions "
+        "while the plan is flown: the mock takes off at the local origin, which in this preset "
+        "lies inside the corner no-fly square, so take-off and the approach to the plan's "
+        "start are not counted.\n\n"
         + md_table(
             ["", "simulated time", "MAVLink, real time"],
             [
