@@ -32,6 +32,7 @@ from uavchaos.planning.trajectory import TrajectoryShaper, record_times_to_targe
 from uavchaos.planning.types import Sample, SampleBlock, Sensor, StopCondition, Vehicle
 from uavchaos.systems import get_system
 from uavchaos.systems.base import DynamicalSystem
+from uavchaos.systems.chaos import is_chaotic
 from uavchaos.systems.dispatch import flow_id, map_id
 
 REGULAR_POLICIES = ("redraw", "keep", "error")
@@ -181,10 +182,6 @@ def draw_initial_state(config: PlannerConfig) -> tuple[np.ndarray, bool | None]:
 
 
 def _is_chaotic(cls: type[DynamicalSystem], state: np.ndarray, p: np.ndarray) -> bool | None:
-    try:
-        from uavchaos.analysis.lyapunov import is_chaotic
-    except ImportError:
-        return None
     try:
         return bool(is_chaotic(cls, state, p))
     except (ValueError, FloatingPointError, ArithmeticError):
