@@ -4,14 +4,13 @@ unicycle plan does not (the issue's finding, kept as a regression check of the h
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
-from shapely.geometry import Polygon, box
+from shapely.geometry import box
 
+from tests._strategies import box_obstacles, star_polygons
 from uavchaos.bench.flight import run_one, simulate_flight
 from uavchaos.errors import InvalidInputError
 from uavchaos.planning.environment import Environment
@@ -56,32 +55,20 @@ def test_the_unicycle_plan_leaves_the_area_at_speed():
     assert flown.max_excursion_m > 2.0
 
 
-star_polygon = st.builds(
-    lambda n, radii: Polygon(
-        [
-            (r * math.cos(2 * math.pi * k / n), r * math.sin(2 * math.pi * k / n))
-            for k, r in enumerate(radii[:n])
-        ]
-    ),
-    st.integers(3, 9),
-    st.lists(st.floats(25.0, 70.0), min_size=9, max_size=9),
-)
+star_polygon = star_polygons(25.0, 70.0, max_vertices=9, centre_m=0.0)
 
 
 @settings(max_examples=12, deadline=None, suppress_health_check=list(HealthCheck))
 @given(
     area=star_polygon,
-    obstacles=st.lists(
-        st.tuples(st.floats(-30, 30), st.floats(-30, 30), st.floats(1, 10), st.floats(1, 10)),
-        max_size=3,
-    ),
+    obstacles=box_obstacles(1.0, 10.0, 3),
     speed=st.sampled_from([5.0, 10.0, 15.0]),
     accel=st.floats(1.5, 4.0),
     seed=st.integers(0, 1000),
     techniques=st.sampled_from([(), ("orientation", "zoning"), ("orientation", "frontier")]),
 )
 def test_closed_loop_over_random_areas(area, obstacles, speed, accel, seed, techniques):
-    obs = tuple(box(x, y, x + w, y + h) for x, y, w, h in obstacles)
+    obs = obstacles
     c = area.centroid
     sensor = Sensor(3.0)
     vehicle = Vehicle(speed_mps=speed, model="multicopter", max_accel_mps2=accel)

@@ -5,15 +5,15 @@ reproducible, and refuses limits that cannot be flown."""
 from __future__ import annotations
 
 import itertools
-import math
 import pickle
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
-from shapely.geometry import LineString, Polygon, box
+from shapely.geometry import LineString
 
+from tests._strategies import box_obstacles, star_polygons
 from uavchaos.errors import InvalidInputError
 from uavchaos.planning.baselines import make_baseline
 from uavchaos.planning.dynamics import (
@@ -76,18 +76,7 @@ def test_stopping_distance_matches_the_reference_numbers():
         assert max_speed_for_distance(d, 2.0, None, 0.2) == pytest.approx(v, abs=1e-9)
 
 
-star_polygon = st.builds(
-    lambda n, radii, cx, cy: Polygon(
-        [
-            (cx + r * math.cos(2 * math.pi * k / n), cy + r * math.sin(2 * math.pi * k / n))
-            for k, r in enumerate(radii[:n])
-        ]
-    ),
-    st.integers(3, 10),
-    st.lists(st.floats(15.0, 60.0), min_size=10, max_size=10),
-    st.floats(-20, 20),
-    st.floats(-20, 20),
-)
+star_polygon = star_polygons(15.0, 60.0)
 
 TECHNIQUE_SETS = [()] + [
     ("orientation", name) for name in sorted(TECHNIQUES) if name != "orientation"
@@ -97,10 +86,7 @@ TECHNIQUE_SETS = [()] + [
 @settings(max_examples=40, deadline=None, suppress_health_check=list(HealthCheck))
 @given(
     area=star_polygon,
-    obstacles=st.lists(
-        st.tuples(st.floats(-30, 30), st.floats(-30, 30), st.floats(0.5, 12), st.floats(0.5, 12)),
-        max_size=4,
-    ),
+    obstacles=box_obstacles(0.5, 12.0, 4),
     system=st.sampled_from(sorted(SYSTEMS)),
     seed=st.integers(0, 2**31),
     speed=st.floats(2.0, 15.0),
@@ -111,7 +97,7 @@ TECHNIQUE_SETS = [()] + [
 def test_multicopter_plans_are_trackable_over_random_areas(
     area, obstacles, system, seed, speed, accel, jerk, techniques
 ):
-    obs = tuple(box(x, y, x + w, y + h) for x, y, w, h in obstacles)
+    obs = obstacles
     c = area.centroid
     vehicle = Vehicle(speed_mps=speed, model="multicopter", max_accel_mps2=accel,
                       max_jerk_mps3=jerk)  # fmt: skip
