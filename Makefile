@@ -19,6 +19,7 @@ demo: $(STAMP)
 	$(BIN)/python -m uavchaos.demo
 
 test: $(STAMP)
+	$(BIN)/lint-imports
 	$(BIN)/python -m pytest
 
 bench: $(STAMP)
