@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 import shapely
-from shapely.geometry import LineString, Polygon, mapping
+from shapely.geometry import LineString, Polygon
 
 from uavchaos.planning.environment import Environment
 from uavchaos.planning.geodesy import Origin
@@ -267,8 +267,3 @@ def qgc_plan(
         },
         "rallyPoints": {"version": 2, "points": []},
     }
-
-
-def geojson_feature(poly: Polygon) -> dict[str, Any]:
-    """A shapely polygon as a GeoJSON geometry mapping (local metres)."""
-    return dict(mapping(poly))
