@@ -32,7 +32,6 @@ import math
 from collections.abc import Iterator
 
 import numpy as np
-import shapely
 from numba import njit
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
@@ -418,8 +417,3 @@ def make_baseline(
     if name in ("random", "levy"):
         return WalkPlanner(env, vehicle, sensor, stop, kind=name, seed=seed)
     raise InvalidInputError("baseline", f"unknown baseline {name!r}")
-
-
-def path_is_free(fs: FreeSpace, east_m: np.ndarray, north_m: np.ndarray) -> bool:
-    """Every sample in the free region (used by tests and the bench)."""
-    return bool(shapely.contains_xy(fs.geometry, east_m, north_m).all())
