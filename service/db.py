@@ -54,7 +54,6 @@ CREATE TABLE IF NOT EXISTS checkpoints (
 """
 
 ACTIVE = "running"
-FINISHED = ("completed", "cancelled", "failed")
 
 
 def now_iso() -> str:
