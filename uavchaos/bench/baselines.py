@@ -167,7 +167,7 @@ def run(args: argparse.Namespace) -> int:
         "what followed it; `uavchaos/planning/unpredictability.py`) predicts the sweep to a "
         "few centimetres everywhere: it is the test of whether a planner merely looks "
         "irregular to a generic observer. A sweep's heading Lyapunov exponent is an artefact "
-        "of the finite (8 s) embedding. The bar in issue 3 is >= 0.8 x the random walk's "
+        "of the finite (8 s) embedding. The bar (docs/hybrid.md) is >= 0.8 x the random walk's "
         "prediction error with the two generic observers (better observer: 7.7 m in "
         "50m-0obs, so 6.2 m); the pattern-aware column is reported next to it.\n"
     )  # fmt: skip

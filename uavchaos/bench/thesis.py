@@ -865,7 +865,7 @@ def window_check(seeds: Sequence[int] = range(1, 11), workers: int = 2) -> str:
 
 def hybrid_50m_summary(n_seeds: int = 20, workers: int = 2) -> list[dict[str, Any]]:
     """Standard Arnold vs our Arnold-Logistic (frontier chase, 5 legs) median t90 in the
-    50 m presets (the slow test of issue 3's headline)."""
+    50 m presets (the slow test of the headline in docs/hybrid.md, "Results")."""
     rows = read_table3()
     std_specs = [row_spec(i, r) for i, r in enumerate(rows) if r["area_m"] == "50"]
     std_specs = [s for s in std_specs if not s.cfg["techniques"]]

@@ -1,4 +1,4 @@
-"""Unpredictability of a coverage path, measured (issue 3).
+"""Unpredictability of a coverage path, measured (docs/hybrid.md, "Unpredictability").
 
 A surveillance path an intruder can predict is worthless, so every planner is scored on
 two figures next to its coverage time:
@@ -114,7 +114,7 @@ def lyapunov_heading(
 @dataclass(frozen=True)
 class PredictionError:
     """Median error (m) of each observer over the run; ``best_m``: the better of the
-    constant-velocity and circle observers (issue 3's measure); ``analog_m``: the
+    constant-velocity and circle observers (the bar of docs/hybrid.md); ``analog_m``: the
     pattern-aware observer (NaN when not computed or the run is too short)."""
 
     cv_m: float
