@@ -19,7 +19,7 @@ import copy
 import math
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
@@ -28,6 +28,8 @@ from uavchaos.planning.coverage import CoverageGrid, time_to
 from uavchaos.planning.environment import Environment
 from uavchaos.planning.freespace import FreeSpace, build_free_space
 from uavchaos.planning.kernels import flow_block, map_block
+from uavchaos.planning.options import REGULAR_POLICIES, PlannerOptions, check_fields, defaults
+from uavchaos.planning.techniques.contract import PlannerView, Technique
 from uavchaos.planning.trajectory import TrajectoryShaper, record_times_to_target
 from uavchaos.planning.types import Sample, SampleBlock, Sensor, StopCondition, Vehicle
 from uavchaos.systems import get_system
@@ -35,22 +37,27 @@ from uavchaos.systems.base import DynamicalSystem
 from uavchaos.systems.chaos import is_chaotic
 from uavchaos.systems.dispatch import flow_id, map_id
 
-REGULAR_POLICIES = ("redraw", "keep", "error")
+__all__ = [
+    "REGULAR_POLICIES",
+    "Planner",
+    "PlannerConfig",
+    "PlannerView",
+    "PlanResult",
+    "Technique",
+    "make_planner",
+]
 
-
-def _finite_pos(name: str, v: Any, allow_zero: bool = False) -> float:
-    try:
-        x = float(v)
-    except (TypeError, ValueError):
-        raise InvalidInputError(name, f"must be a number, got {v!r}") from None
-    if not math.isfinite(x) or x < 0 or (x == 0 and not allow_zero):
-        raise InvalidInputError(name, f"must be a finite number {'>=' if allow_zero else '>'} 0")
-    return x
+#: The declared defaults (uavchaos.planning.options.PlannerOptions: one declaration).
+_D = defaults(PlannerOptions)
 
 
 @dataclass(frozen=True)
 class PlannerConfig:
     """What to plan with. Every field is validated; errors name ``planner.<field>``.
+
+    Each field's type, unit, bounds, default and doc are declared once, by
+    :class:`uavchaos.planning.options.PlannerOptions` (the REST schema and the CLI flags
+    derive from it too); technique options in ``extra`` by the technique's option model.
 
     - ``system``/``index``/``params``: the chaotic system driving the heading, the state
       coordinate used (1-based), parameter overrides.
@@ -67,72 +74,44 @@ class PlannerConfig:
       (thesis Ch. 4-5; see :mod:`uavchaos.planning.techniques`).
     """
 
-    system: str = "arnold"
-    index: int = 3
-    params: Mapping[str, float] | None = None
-    seed: int | None = None
-    ic_spread: float | None = None
-    regular_policy: str = "redraw"
-    integrator: str = "adaptive"
-    dt_s: float = 0.1
-    eps: float = 1e-4
-    h_min_s: float = 1e-3
-    block_steps: int = 1001
-    boundary_offset_m: float = 0.5
-    obstacle_clearance_m: float = 0.5
-    map_sign: int = 1
-    transit: str | None = None
-    techniques: tuple[str, ...] = ()
-    c: float = 0.65
-    f: float = 1.0
-    zones: tuple[int, int] = (4, 4)
-    hit_threshold: int = 10
+    system: str = _D["system"]
+    index: int = _D["index"]
+    params: Mapping[str, float] | None = _D["params"]
+    seed: int | None = _D["seed"]
+    ic_spread: float | None = _D["ic_spread"]
+    regular_policy: str = _D["regular_policy"]
+    integrator: str = _D["integrator"]
+    dt_s: float = _D["dt_s"]
+    eps: float = _D["eps"]
+    h_min_s: float = _D["h_min_s"]
+    block_steps: int = _D["block_steps"]
+    boundary_offset_m: float = _D["boundary_offset_m"]
+    obstacle_clearance_m: float = _D["obstacle_clearance_m"]
+    map_sign: int = _D["map_sign"]
+    transit: str | None = _D["transit"]
+    techniques: tuple[str, ...] = _D["techniques"]
+    c: float = _D["c"]
+    f: float = _D["f"]
+    zones: tuple[int, int] = _D["zones"]
+    hit_threshold: int = _D["hit_threshold"]
     extra: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         cls = get_system(self.system)
-        if isinstance(self.index, bool) or not isinstance(self.index, int):
-            raise InvalidInputError("planner.index", "must be an integer")
+        cls.params_array(self.params)  # the system's own parameter names and values
+        check_fields(self, PlannerOptions)  # types and bounds, as declared
         if not 1 <= self.index <= cls.dim:
             raise InvalidInputError(
                 "planner.index", f"{cls.name} has coordinates 1..{cls.dim}, got {self.index}"
             )
-        cls.params_array(self.params)
-        if self.seed is not None and (
-            isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0
-        ):
-            raise InvalidInputError("planner.seed", "must be a non-negative integer or null")
-        if self.ic_spread is not None:
-            _finite_pos("planner.ic_spread", self.ic_spread, allow_zero=True)
-        if self.integrator not in ("adaptive", "rk4"):
-            raise InvalidInputError("planner.integrator", "must be 'adaptive' or 'rk4'")
-        if self.regular_policy not in REGULAR_POLICIES:
-            raise InvalidInputError(
-                "planner.regular_policy", f"must be one of {', '.join(REGULAR_POLICIES)}"
-            )
-        for name in ("dt_s", "eps", "h_min_s", "boundary_offset_m", "obstacle_clearance_m", "f"):
-            _finite_pos(f"planner.{name}", getattr(self, name))
         if self.h_min_s > self.dt_s:
             raise InvalidInputError("planner.h_min_s", "must not exceed dt_s")
-        if self.dt_s > 10.0:
-            raise InvalidInputError("planner.dt_s", "must be at most 10 s")
-        if not isinstance(self.block_steps, int) or not 1 <= self.block_steps <= 1_000_000:
-            raise InvalidInputError("planner.block_steps", "must be an integer in 1..1000000")
-        if self.map_sign not in (-1, 1):
-            raise InvalidInputError("planner.map_sign", "must be +1 or -1")
         if self.transit is not None:
             t = get_system(self.transit)
             if t.kind != "map":
                 raise InvalidInputError(
                     "planner.transit", f"{t.name} is a flow; transit needs a map"
                 )
-        _finite_pos("planner.c", self.c)
-        if not (
-            len(self.zones) == 2 and all(isinstance(z, int) and 1 <= z <= 64 for z in self.zones)
-        ):
-            raise InvalidInputError("planner.zones", "must be two integers in 1..64")
-        if not isinstance(self.hit_threshold, int) or self.hit_threshold < 1:
-            raise InvalidInputError("planner.hit_threshold", "must be a positive integer")
         from uavchaos.planning.techniques import validate_techniques
 
         validate_techniques(self)
@@ -140,18 +119,6 @@ class PlannerConfig:
     @property
     def system_cls(self) -> type[DynamicalSystem]:
         return get_system(self.system)
-
-
-class Technique(Protocol):
-    """A control technique: acts after each block and may insert blocks of its own.
-
-    A technique may also define ``on_start(planner)``, called once after the approach
-    leg and before the first motion block (system scaling sets ``time_scale`` there).
-    """
-
-    name: str
-
-    def after_block(self, planner: Planner, block: SampleBlock) -> Iterator[SampleBlock]: ...
 
 
 def draw_initial_state(config: PlannerConfig) -> tuple[np.ndarray, bool | None]:
@@ -391,12 +358,20 @@ class Planner:
             )
         return self._finish_block(out_t[:n], out_x[:n], out_y[:n], out_c[:n], "flow")
 
-    def _stopped(self) -> bool:
+    @property
+    def time_limit_s(self) -> float:
+        """The stop condition's time limit (inf: none)."""
+        return self._t_max()
+
+    def stopped(self) -> bool:
+        """True once the stop condition holds (time limit, or coverage target reached)."""
         if self.pos[2] >= self._t_max():
             return True
         if self.stop.patrol or self.stop.target_coverage is None:
             return False
         return self.grid.covered_count >= self._target_count()
+
+    _stopped = stopped  # the former private name
 
     @property
     def samples_out(self) -> int:
@@ -453,7 +428,7 @@ class Planner:
         return copy_
 
     def _generate(self) -> Iterator[SampleBlock]:
-        while not self._stopped():
+        while not self.stopped():
             every = self.checkpoint_every_samples  # read each time: set after start
             if (
                 every
@@ -472,15 +447,15 @@ class Planner:
                 x, y = self.pos[0], self.pos[1]
                 self.grid.add_path(np.array([y]), np.array([x]))
                 continue
-            if self._stopped():
+            if self.stopped():
                 break
             for tech in self.techniques:
                 for extra in tech.after_block(self, block):
                     if len(extra):
                         yield extra
-                if self._stopped():
+                if self.stopped():
                     break
-            if len(block) == 0 and self._stopped():
+            if len(block) == 0 and self.stopped():
                 break
         self._done = True
 

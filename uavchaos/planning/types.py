@@ -6,24 +6,45 @@ Units and frames are in the names: local NED metres (``north_m``, ``east_m``,
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Literal, NamedTuple
 
 import numpy as np
 
 from uavchaos.errors import InvalidInputError
+from uavchaos.planning.options import (
+    PX4_MPC_ACC_HOR_MPS2,
+    PX4_MPC_JERK_AUTO_MPS3,
+    VEHICLE_MODELS,
+    SensorOptions,
+    StopOptions,
+    VehicleOptions,
+    check_fields,
+    defaults,
+)
+
+__all__ = [
+    "PX4_MPC_ACC_HOR_MPS2",
+    "PX4_MPC_JERK_AUTO_MPS3",
+    "VEHICLE_MODELS",
+    "CoverageModel",
+    "Sample",
+    "SampleBlock",
+    "Sensor",
+    "StopCondition",
+    "Vehicle",
+    "VehicleModelName",
+]
 
 CoverageModel = Literal["thesis", "footprint"]
 #: ``unicycle``: the thesis' robot (constant speed, instant turns); ``multicopter``: a
 #: point mass with speed, acceleration and jerk limits (see docs/flight.md).
 VehicleModelName = Literal["unicycle", "multicopter"]
-VEHICLE_MODELS: tuple[str, ...] = ("unicycle", "multicopter")
 
-#: PX4 defaults (src/modules/mc_pos_control/multicopter_*_params.c): MPC_ACC_HOR and
-#: MPC_JERK_AUTO, the AUTO trajectory generator's horizontal acceleration and jerk.
-PX4_MPC_ACC_HOR_MPS2 = 3.0
-PX4_MPC_JERK_AUTO_MPS3 = 4.0
+#: Declared defaults of the value types below (uavchaos.planning.options).
+_V = defaults(VehicleOptions)
+_S = defaults(SensorOptions)
+_T = defaults(StopOptions)
 
 
 class Sample(NamedTuple):
@@ -85,16 +106,6 @@ class SampleBlock:
         ]
 
 
-def _positive(name: str, value: float) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InvalidInputError(name, f"must be a number, got {value!r}") from None
-    if not math.isfinite(v) or v <= 0.0:
-        raise InvalidInputError(name, f"must be a finite number > 0, got {value!r}")
-    return v
-
-
 @dataclass(frozen=True)
 class Vehicle:
     """The flying platform: cruise speed, constant altitude above the origin, dynamics.
@@ -105,42 +116,29 @@ class Vehicle:
     straight-line stopping distance (:func:`uavchaos.planning.dynamics.stopping_distance_m`,
     which uses ``max_jerk_mps3``) stays inside the free region at every sample. Defaults
     are PX4's MPC_ACC_HOR (3 m/s^2) and MPC_JERK_AUTO (4 m/s^3); ``max_speed_mps`` (e.g.
-    MPC_XY_VEL_MAX) bounds ``speed_mps`` when given.
+    MPC_XY_VEL_MAX) bounds ``speed_mps`` when given. Fields are declared (type, unit,
+    bounds, default, doc) by :class:`uavchaos.planning.options.VehicleOptions`.
     """
 
-    speed_mps: float = 1.0
-    altitude_m: float = 10.0
-    model: VehicleModelName = "unicycle"
-    max_accel_mps2: float = PX4_MPC_ACC_HOR_MPS2
-    max_jerk_mps3: float | None = PX4_MPC_JERK_AUTO_MPS3
-    max_speed_mps: float | None = None
+    speed_mps: float = _V["speed_mps"]
+    altitude_m: float = _V["altitude_m"]
+    model: VehicleModelName = _V["model"]
+    max_accel_mps2: float = _V["max_accel_mps2"]
+    max_jerk_mps3: float | None = _V["max_jerk_mps3"]
+    max_speed_mps: float | None = _V["max_speed_mps"]
     #: the plan keeps ``speed * brake_delay_s`` more room than the on-vehicle fence
     #: predicts (setpoint period, link latency, tracking lag), so a vehicle that tracks
     #: a little late does not trip the fence on a nominal plan
-    brake_delay_s: float = 0.2
+    brake_delay_s: float = _V["brake_delay_s"]
 
     def __post_init__(self) -> None:
-        _positive("vehicle.speed_mps", self.speed_mps)
-        if not math.isfinite(float(self.altitude_m)):
-            raise InvalidInputError("vehicle.altitude_m", "must be finite")
-        if self.model not in VEHICLE_MODELS:
+        check_fields(self, VehicleOptions)  # types and bounds, as declared
+        if self.max_speed_mps is not None and self.speed_mps > self.max_speed_mps + 1e-12:
             raise InvalidInputError(
-                "vehicle.model", f"must be 'unicycle' or 'multicopter', got {self.model!r}"
+                "vehicle.speed_mps",
+                f"{self.speed_mps} m/s is above the vehicle's maximum "
+                f"max_speed_mps={self.max_speed_mps} m/s",
             )
-        _positive("vehicle.max_accel_mps2", self.max_accel_mps2)
-        if self.max_jerk_mps3 is not None:
-            _positive("vehicle.max_jerk_mps3", self.max_jerk_mps3)
-        d = float(self.brake_delay_s)
-        if not (math.isfinite(d) and 0.0 <= d <= 10.0):
-            raise InvalidInputError("vehicle.brake_delay_s", "must be in 0..10 s")
-        if self.max_speed_mps is not None:
-            _positive("vehicle.max_speed_mps", self.max_speed_mps)
-            if float(self.speed_mps) > float(self.max_speed_mps) + 1e-12:
-                raise InvalidInputError(
-                    "vehicle.speed_mps",
-                    f"{self.speed_mps} m/s is above the vehicle's maximum "
-                    f"max_speed_mps={self.max_speed_mps} m/s",
-                )
 
     @property
     def dynamic(self) -> bool:
@@ -161,18 +159,12 @@ class Sensor:
     its centre comes within ``range_m`` of the path (a downward camera or radar disc).
     """
 
-    range_m: float = 1.0
-    model: CoverageModel = "thesis"
-    cell_m: float | None = None
+    range_m: float = _S["range_m"]
+    model: CoverageModel = _S["model"]
+    cell_m: float | None = _S["cell_m"]
 
     def __post_init__(self) -> None:
-        _positive("sensor.range_m", self.range_m)
-        if self.model not in ("thesis", "footprint"):
-            raise InvalidInputError(
-                "sensor.model", f"must be 'thesis' or 'footprint', got {self.model!r}"
-            )
-        if self.cell_m is not None:
-            _positive("sensor.cell_m", self.cell_m)
+        check_fields(self, SensorOptions)  # types and bounds, as declared
 
     @property
     def cell_size_m(self) -> float:
@@ -190,25 +182,14 @@ class StopCondition:
     keeps surveilling. ``max_time_s`` still bounds a patrol when given.
     """
 
-    target_coverage: float | None = 0.9
-    max_time_s: float | None = None
-    patrol: bool = False
-    rearm_coverage: float = 0.9
-    targets: tuple[float, ...] = field(default=(0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9))
+    target_coverage: float | None = _T["target_coverage"]
+    max_time_s: float | None = _T["max_time_s"]
+    patrol: bool = _T["patrol"]
+    rearm_coverage: float = _T["rearm_coverage"]
+    targets: tuple[float, ...] = _T["targets"]
 
     def __post_init__(self) -> None:
-        if self.target_coverage is not None:
-            tc = float(self.target_coverage)
-            if not (math.isfinite(tc) and 0.0 < tc <= 1.0):
-                raise InvalidInputError("stop.target_coverage", "must be in (0, 1]")
-        if self.max_time_s is not None:
-            _positive("stop.max_time_s", self.max_time_s)
-        rc = float(self.rearm_coverage)
-        if not (math.isfinite(rc) and 0.0 < rc <= 1.0):
-            raise InvalidInputError("stop.rearm_coverage", "must be in (0, 1]")
-        for t in self.targets:
-            if not (math.isfinite(float(t)) and 0.0 < float(t) <= 1.0):
-                raise InvalidInputError("stop.targets", "every target must be in (0, 1]")
+        check_fields(self, StopOptions)  # types and bounds, as declared
 
     @property
     def endless(self) -> bool:

@@ -5,9 +5,9 @@ iteration", the robot keeps visiting the same cells: switch the state coordinate
 chaotic system that drives the heading (the "index", x -> y -> z -> x for a 3-D flow,
 eq. 2.3). An iteration is one block of ``block_steps`` samples (ni = 1001, Ch. 3).
 
-Decision (parameter ``extra["orientation_min_new_cells"]``, default 1): "did not grow"
-means fewer than this many new cells in the block; the thesis' literal reading is 1
-(coverage exactly unchanged).
+Decision (option ``orientation_min_new_cells`` of :class:`OrientationOptions`, default
+1): "did not grow" means fewer than this many new cells in the block; the thesis' literal
+reading is 1 (coverage exactly unchanged).
 """
 
 from __future__ import annotations
@@ -15,9 +15,19 @@ from __future__ import annotations
 from collections.abc import Iterator
 from typing import Any
 
+from uavchaos.planning.options import Int, TechniqueOptions, option
 from uavchaos.planning.techniques import register
-from uavchaos.planning.techniques._options import opt_int
+from uavchaos.planning.techniques.contract import PlannerView
 from uavchaos.planning.types import SampleBlock
+
+
+class OrientationOptions(TechniqueOptions):
+    """Options of technique 1 (keys of ``PlannerConfig.extra``)."""
+
+    orientation_min_new_cells: Int = option(
+        1, ge=0, le=10**9, unit="cells",
+        doc="a block adding fewer new cells than this switches the heading index",
+    )  # fmt: skip
 
 
 class OrientationControl:
@@ -26,14 +36,15 @@ class OrientationControl:
     name = "orientation"
 
     def __init__(self, config: Any) -> None:
-        self.min_new_cells = opt_int(config.extra, "orientation_min_new_cells", 1, 0, 10**9)
+        opts = OrientationOptions.from_extra(config.extra)
+        self.min_new_cells = opts.orientation_min_new_cells
         self._count_before: int | None = None
         self.switches = 0
 
-    def on_start(self, planner: Any) -> None:
+    def on_start(self, planner: PlannerView) -> None:
         self._count_before = planner.grid.covered_count
 
-    def after_block(self, planner: Any, block: SampleBlock) -> Iterator[SampleBlock]:
+    def after_block(self, planner: PlannerView, block: SampleBlock) -> Iterator[SampleBlock]:
         count = planner.grid.covered_count
         before = self._count_before if self._count_before is not None else count
         if block.phase == "flow" and count - before < self.min_new_cells:
@@ -43,11 +54,11 @@ class OrientationControl:
         self._count_before = count
         return iter(())
 
-    def after_transit(self, planner: Any) -> None:
+    def after_transit(self, planner: PlannerView) -> None:
         """Called by zoning after a transit, so that the transit's cells do not count."""
         self._count_before = planner.grid.covered_count
 
 
-@register("orientation")
+@register("orientation", OrientationOptions)
 def _make(config: Any) -> OrientationControl:
     return OrientationControl(config)

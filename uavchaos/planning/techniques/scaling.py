@@ -7,9 +7,10 @@ space (wider turns, longer straight runs) while the speed stays ``v``: per flow 
 kernels implement this through ``planner.time_scale``; this technique sets it to ``f``
 before the first motion block.
 
-Ours (issue 3, "scaling tied to the sensor"): ``extra["scaling_mode"] = "sensor"`` sets
+Ours ("scaling tied to the sensor"): ``extra["scaling_mode"] = "sensor"`` sets
 ``f = max(1, f_per_m * sensing range)`` instead of the fixed ``config.f``, i.e. the
-turn radius grows with the swath (``extra["scaling_f_per_m"]``, default 1.0). The
+turn radius grows with the swath (``extra["scaling_f_per_m"]``, default 1.0; both
+declared by :class:`ScalingOptions`). The
 planner's free-space buckets were sized for ``config.f``; the scale is therefore capped
 at ``config.f`` (give ``--f`` as the upper bound).
 """
@@ -19,9 +20,21 @@ from __future__ import annotations
 from collections.abc import Iterator
 from typing import Any
 
+from uavchaos.planning.options import Choice, Float, TechniqueOptions, option
 from uavchaos.planning.techniques import register
-from uavchaos.planning.techniques._options import opt_choice, opt_float
+from uavchaos.planning.techniques.contract import PlannerView
 from uavchaos.planning.types import SampleBlock
+
+
+class ScalingOptions(TechniqueOptions):
+    """Options of technique 3 (keys of ``PlannerConfig.extra``)."""
+
+    scaling_mode: Choice("fixed", "sensor") = option(
+        "fixed", doc="fixed: f = config.f; sensor: f = max(1, scaling_f_per_m * range_m)"
+    )
+    scaling_f_per_m: Float = option(
+        1.0, gt=0, le=1e3, unit="1/m", doc="scale per metre of sensing range (mode sensor)"
+    )
 
 
 class SystemScaling:
@@ -29,21 +42,22 @@ class SystemScaling:
 
     def __init__(self, config: Any) -> None:
         self.f = float(config.f)
-        self.mode = opt_choice(config.extra, "scaling_mode", "fixed", ("fixed", "sensor"))
-        self.f_per_m = opt_float(config.extra, "scaling_f_per_m", 1.0, 0.0, 1e3, lo_open=True)
+        opts = ScalingOptions.from_extra(config.extra)
+        self.mode = opts.scaling_mode
+        self.f_per_m = opts.scaling_f_per_m
 
-    def scale_for(self, planner: Any) -> float:
+    def scale_for(self, planner: PlannerView) -> float:
         if self.mode == "sensor":
             return min(self.f, max(1.0, self.f_per_m * planner.sensor.range_m))
         return self.f
 
-    def on_start(self, planner: Any) -> None:
+    def on_start(self, planner: PlannerView) -> None:
         planner.time_scale = self.scale_for(planner)
 
-    def after_block(self, planner: Any, block: SampleBlock) -> Iterator[SampleBlock]:
+    def after_block(self, planner: PlannerView, block: SampleBlock) -> Iterator[SampleBlock]:
         return iter(())
 
 
-@register("scaling")
+@register("scaling", ScalingOptions)
 def _make(config: Any) -> SystemScaling:
     return SystemScaling(config)
