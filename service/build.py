@@ -8,18 +8,17 @@ field (``area``, ``obstacles[2]``, ``start``, ``planner.system`` ...) so the API
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from pydantic import BaseModel
 from shapely.geometry import Polygon, box
 
 from service.schemas import (
     GeoRectangleArea,
     MissionCreate,
-    PlannerSpec,
     PolygonArea,
     PresetArea,
     RectangleArea,
@@ -33,6 +32,7 @@ from uavchaos.planning.environment import (
     validate_polygon,
 )
 from uavchaos.planning.geodesy import Origin
+from uavchaos.planning.options import PlannerOptions, SensorOptions, StopOptions, VehicleOptions
 from uavchaos.planning.planner import PlannerConfig
 from uavchaos.planning.types import Sensor, StopCondition, Vehicle
 
@@ -49,9 +49,6 @@ _REQUEST_FIELDS = (
     "planner",
     "stop",
 )
-
-
-_SPEC_DEFAULTS = PlannerSpec()
 
 
 @dataclass(frozen=True)
@@ -169,46 +166,22 @@ def _spec_polygons(
 
 
 def _planner_config(req: MissionCreate, seed: int) -> PlannerConfig:
+    """The request's planner options (the same fields as PlannerConfig: both are
+    declared by ``PlannerOptions``) with the resolved seed."""
     spec = req.planner
-    known = {f.name for f in dataclasses.fields(PlannerConfig)}
-    wanted: dict[str, Any] = {
-        "system": spec.system,
-        "index": spec.index,
-        "params": dict(spec.params) if spec.params else None,
-        "seed": seed,
-        "dt_s": spec.dt_s,
-        "block_steps": spec.block_steps,
-        "boundary_offset_m": spec.boundary_offset_m,
-        "obstacle_clearance_m": spec.obstacle_clearance_m,
-        "techniques": tuple(spec.techniques),
-        "c": spec.c,
-        "f": spec.f,
-        "zones": tuple(spec.zones),
-    }
-    if spec.eps is not None:
-        wanted["eps"] = spec.eps
-    if spec.transit is not None:
-        wanted["transit"] = spec.transit
-    if spec.map_sign != 1:
-        wanted["map_sign"] = spec.map_sign
-    for name in ("hit_threshold", "ic_spread", "h_min_s", "regular_policy"):
-        if getattr(spec, name) is not None:
-            wanted[name] = getattr(spec, name)
-    if spec.extra:
-        wanted["extra"] = dict(spec.extra)
-    for name in list(wanted):
-        if name not in known:
-            value = wanted.pop(name)
-            default = getattr(_SPEC_DEFAULTS, name, None)
-            if value not in (None, (), default):
-                raise InvalidInputError(f"planner.{name}", "not supported by this planner")
+    values: dict[str, Any] = {name: getattr(spec, name) for name in PlannerOptions.model_fields}
+    values["seed"] = seed
     try:
-        return PlannerConfig(**wanted)
+        return PlannerConfig(**values)
     except InvalidInputError as exc:
         field = exc.field
         if not field.startswith("planner."):
             field = f"planner.{field}"
         raise InvalidInputError(field, exc.reason) from None
+
+
+def _fields(spec: BaseModel, model: type[BaseModel]) -> dict[str, Any]:
+    return {name: getattr(spec, name) for name in model.model_fields}
 
 
 def _index_obstacle_error(exc: InvalidInputError, offset: int) -> InvalidInputError:
@@ -276,22 +249,9 @@ def build_inputs(req: MissionCreate, seed: int) -> MissionInputs:
     except InvalidInputError as exc:
         raise _index_obstacle_error(exc, offset) from None
 
-    vehicle = Vehicle(
-        req.vehicle.speed_mps,
-        req.vehicle.altitude_m,
-        model=req.vehicle.model,
-        max_accel_mps2=req.vehicle.max_accel_mps2,
-        max_jerk_mps3=req.vehicle.max_jerk_mps3,
-        max_speed_mps=req.vehicle.max_speed_mps,
-    )
-    sensor = Sensor(req.sensor.range_m, req.sensor.model, req.sensor.cell_m)
-    stop = StopCondition(
-        target_coverage=req.stop.target_coverage,
-        max_time_s=req.stop.max_time_s,
-        patrol=req.stop.patrol,
-        rearm_coverage=req.stop.rearm_coverage,
-        targets=tuple(req.stop.targets),
-    )
+    vehicle = Vehicle(**_fields(req.vehicle, VehicleOptions))
+    sensor = Sensor(**_fields(req.sensor, SensorOptions))
+    stop = StopCondition(**_fields(req.stop, StopOptions))
     config = _planner_config(req, seed)
     return MissionInputs(env, vehicle, sensor, config, stop, origin)
 

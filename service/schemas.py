@@ -4,6 +4,9 @@ Units are in the field names. Geometry: ``rectangle`` is in local NED metres,
 ``geo_rectangle`` in WGS84 degrees, ``polygon`` is GeoJSON whose coordinates are in the
 request's ``frame`` (``ned``: x = east_m, y = north_m; ``wgs84``: lon, lat). WGS84 input
 needs an ``origin`` and is converted to local NED once, at creation (pymap3d).
+
+The sensor, vehicle, planner and stop models are the library's option declarations
+(:mod:`uavchaos.planning.options`), not copies of them.
 """
 
 from __future__ import annotations
@@ -12,9 +15,14 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-Finite = Annotated[float, Field(allow_inf_nan=False)]
-Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-Fraction = Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)]
+from uavchaos.planning.options import (
+    PlannerOptions,
+    SensorOptions,
+    StopOptions,
+    VehicleOptions,
+    with_defaults,
+)
+
 #: Coordinates in metres are bounded (absurd sizes are refused before geometry is built).
 Metres = Annotated[float, Field(ge=-1.0e6, le=1.0e6, allow_inf_nan=False)]
 
@@ -98,84 +106,52 @@ class StartPoint(BaseModel):
         return self
 
 
-class SensorSpec(BaseModel):
-    model_config = _strict
-    range_m: Annotated[float, Field(gt=0, le=10_000, allow_inf_nan=False)] = 1.0
-    model: Literal["thesis", "footprint"] = "thesis"
-    cell_m: Annotated[float, Field(gt=0, le=10_000, allow_inf_nan=False)] | None = None
+class _NullIsDefault(BaseModel):
+    """REST spelling: ``null`` for an option whose default is not null means the default
+    (older clients sent ``"eps": null``; stored requests are re-read with these models)."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _null_is_default(cls, data: Any) -> Any:
+        if isinstance(data, dict):
+            fields = cls.model_fields
+            return {
+                k: v
+                for k, v in data.items()
+                if not (
+                    v is None
+                    and k in fields
+                    and fields[k].get_default(call_default_factory=True) is not None
+                )
+            }
+        return data
 
 
-class VehicleSpec(BaseModel):
-    """The vehicle. Missions fly the multicopter model unless they ask for the thesis'
-    unicycle: every waypoint then carries velocity and acceleration (docs/flight.md)."""
-
-    model_config = _strict
-    speed_mps: Annotated[float, Field(gt=0, le=200, allow_inf_nan=False)] = 1.0
-    altitude_m: Annotated[float, Field(ge=-1000, le=10_000, allow_inf_nan=False)] = 10.0
-    model: Literal["unicycle", "multicopter"] = Field(
-        "multicopter", description="multicopter (default: trackable) or the thesis' unicycle"
-    )
-    max_accel_mps2: Annotated[float, Field(gt=0, le=100, allow_inf_nan=False)] = Field(
-        3.0, description="horizontal acceleration limit (PX4 MPC_ACC_HOR, 3 m/s^2)"
-    )
-    max_jerk_mps3: Annotated[float, Field(gt=0, le=1000, allow_inf_nan=False)] | None = Field(
-        4.0, description="jerk limit in the braking distance (PX4 MPC_JERK_AUTO); null: none"
-    )
-    max_speed_mps: Annotated[float, Field(gt=0, le=200, allow_inf_nan=False)] | None = Field(
-        None, description="the vehicle's top speed (e.g. MPC_XY_VEL_MAX); speed_mps <= it"
-    )
+# The option models are the declaration (uavchaos/planning/options.py): the request
+# models below are those models, field for field (JSON names, types, bounds, defaults,
+# docs), plus the null-is-default spelling. One default differs on purpose: a mission
+# flies the multicopter model unless it asks for the thesis' unicycle.
+class SensorSpec(_NullIsDefault, SensorOptions):
+    """The sensor (declared by ``uavchaos.planning.options.SensorOptions``)."""
 
 
-class PlannerSpec(BaseModel):
-    """Planner options, passed through to ``uavchaos.planning.planner.PlannerConfig``."""
-
-    model_config = _strict
-    system: Annotated[str, Field(min_length=1, max_length=64)] = "arnold"
-    index: Annotated[int, Field(ge=0, le=1000)] = 3
-    params: dict[Annotated[str, Field(max_length=32)], Finite] | None = Field(None, max_length=32)
-    seed: Annotated[int, Field(ge=0, le=2**63 - 1)] | None = Field(
-        None, description="None: the service draws one and stores it (determinism)"
-    )
-    dt_s: Annotated[float, Field(gt=0, le=10, allow_inf_nan=False)] = 0.1
-    eps: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] | None = None
-    block_steps: Annotated[int, Field(ge=2, le=100_000)] = 1001
-    boundary_offset_m: Annotated[float, Field(ge=0, le=1000, allow_inf_nan=False)] = 0.5
-    obstacle_clearance_m: Annotated[float, Field(ge=0, le=1000, allow_inf_nan=False)] = 0.5
-    transit: Annotated[str, Field(max_length=64)] | None = None
-    techniques: list[Annotated[str, Field(max_length=64)]] = Field(
-        default_factory=list, max_length=16
-    )
-    c: Annotated[float, Field(ge=-1000, le=1000, allow_inf_nan=False)] = 0.65
-    f: Annotated[float, Field(ge=-1000, le=1000, allow_inf_nan=False)] = 1.0
-    hit_threshold: Annotated[int, Field(ge=1, le=1_000_000)] | None = None
-    ic_spread: Annotated[float, Field(ge=0, le=10, allow_inf_nan=False)] | None = None
-    h_min_s: Annotated[float, Field(gt=0, le=10, allow_inf_nan=False)] | None = None
-    map_sign: Literal[-1, 1] = 1
-    regular_policy: Literal["redraw", "keep", "error"] | None = None
-    extra: (
-        dict[
-            Annotated[str, Field(max_length=64)],
-            Annotated[str, Field(max_length=64)] | bool | int | Finite,
-        ]
-        | None
-    ) = Field(None, max_length=32, description="technique options, e.g. zone_policy")
-    zones: tuple[Annotated[int, Field(ge=1, le=256)], Annotated[int, Field(ge=1, le=256)]] = (
-        4,
-        4,
-    )
+class _VehicleSpec(_NullIsDefault, VehicleOptions):
+    """The vehicle (declared by ``uavchaos.planning.options.VehicleOptions``). Missions
+    fly the multicopter model unless they ask for the thesis' unicycle: every waypoint
+    then carries velocity and acceleration (docs/flight.md)."""
 
 
-class StopSpec(BaseModel):
+VehicleSpec = with_defaults(_VehicleSpec, "VehicleSpec", __name__, model="multicopter")
+
+
+class PlannerSpec(_NullIsDefault, PlannerOptions):
+    """Planner options (declared by ``uavchaos.planning.options.PlannerOptions``), passed
+    to ``PlannerConfig``; ``extra`` holds technique options, validated by the techniques'
+    option models (an unknown key is a 422 naming ``planner.extra.<key>``)."""
+
+
+class StopSpec(_NullIsDefault, StopOptions):
     """Coverage target and/or duration, or an endless patrol (coverage re-armed)."""
-
-    model_config = _strict
-    target_coverage: Fraction | None = 0.9
-    max_time_s: Annotated[float, Field(gt=0, le=1.0e9, allow_inf_nan=False)] | None = None
-    patrol: bool = False
-    rearm_coverage: Fraction = 0.9
-    targets: list[Fraction] = Field(
-        default_factory=lambda: [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9], max_length=100
-    )
 
 
 class MissionCreate(BaseModel):
@@ -189,7 +165,7 @@ class MissionCreate(BaseModel):
     obstacles: list[ObstacleSpec] = Field(default_factory=list, max_length=200)
     start: StartPoint | None = None
     sensor: SensorSpec = Field(default_factory=SensorSpec)
-    vehicle: VehicleSpec = Field(default_factory=VehicleSpec)
+    vehicle: VehicleSpec = Field(default_factory=VehicleSpec)  # type: ignore[valid-type]
     planner: PlannerSpec = Field(default_factory=PlannerSpec)
     stop: StopSpec = Field(default_factory=StopSpec)
 

@@ -113,17 +113,17 @@ class Options(BaseModel):
     section: ClassVar[str] = ""
 
 
-def with_defaults(model: type[Options], name: str, module: str, **new: Any) -> Any:
-    """A subclass of ``model`` whose fields ``new`` have other defaults (same type,
+def with_defaults(base: type[Options], name: str, module: str, /, **new: Any) -> Any:
+    """A subclass of ``base`` whose fields ``new`` have other defaults (same type,
     bounds and doc: one declaration, several defaults)."""
     fields: dict[str, Any] = {
         k: (
-            model.model_fields[k].annotation,
-            FieldInfo.merge_field_infos(model.model_fields[k], default=v),
+            base.model_fields[k].annotation,
+            FieldInfo.merge_field_infos(base.model_fields[k], default=v),
         )
         for k, v in new.items()
     }
-    return create_model(name, __base__=model, __module__=module, **fields)
+    return create_model(name, __base__=base, __module__=module, **fields)
 
 
 def defaults(model: type[BaseModel]) -> dict[str, Any]:
