@@ -26,7 +26,7 @@ from uavchaos.mavlink.errors import (
 from uavchaos.mavlink.fence import Fence, StopPrediction
 from uavchaos.mavlink.geo import GeoOrigin, parse_origin
 from uavchaos.mavlink.limits import AutopilotLimits, FlownLimits, flown_limits
-from uavchaos.mavlink.modes import Flavour
+from uavchaos.mavlink.profiles import PROFILES, AutopilotProfile, Flavour, profile_of
 from uavchaos.mavlink.streamer import (
     FenceEvent,
     FlightConfig,
@@ -40,7 +40,9 @@ from uavchaos.mavlink.transport import Endpoint, parse_connection
 from uavchaos.mavlink.vehicle import Drone, Telemetry
 
 __all__ = [
+    "PROFILES",
     "AutopilotLimits",
+    "AutopilotProfile",
     "CommandDeniedError",
     "CommandError",
     "CommandTimeoutError",
@@ -71,4 +73,5 @@ __all__ = [
     "fly_offboard",
     "parse_connection",
     "parse_origin",
+    "profile_of",
 ]

@@ -1,10 +1,12 @@
 """The horizontal limits an autopilot flies with, read from its parameters.
 
-PX4 (src/modules/mc_pos_control/multicopter_*_params.c): ``MPC_ACC_HOR`` (m/s², the AUTO
-trajectory generator's horizontal acceleration), ``MPC_XY_VEL_MAX`` (m/s), ``MPC_JERK_AUTO``
-(m/s³). ArduPilot Copter (AC_WPNav, AC_PosControl): ``WPNAV_ACCEL`` (cm/s², /100),
-``WPNAV_SPEED`` (cm/s, /100), ``PSC_JERK_XY`` (m/s³). A parameter the autopilot does not
-answer is ``None`` (not an error). :func:`stricter` combines them with the request's.
+The parameters and their scales are the flavour profile's ``limit_params``
+(:mod:`uavchaos.mavlink.profiles`). PX4 (src/modules/mc_pos_control/multicopter_*_params.c):
+``MPC_ACC_HOR`` (m/s², the AUTO trajectory generator's horizontal acceleration),
+``MPC_XY_VEL_MAX`` (m/s), ``MPC_JERK_AUTO`` (m/s³). ArduPilot Copter (AC_WPNav,
+AC_PosControl): ``WPNAV_ACCEL`` (cm/s², /100), ``WPNAV_SPEED`` (cm/s, /100),
+``PSC_JERK_XY`` (m/s³). A parameter the autopilot does not answer is ``None`` (not an
+error). :func:`stricter` combines them with the request's.
 """
 
 from __future__ import annotations
@@ -15,13 +17,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from uavchaos.mavlink.errors import ParamTimeoutError
-from uavchaos.mavlink.modes import Flavour
-
-#: (parameter, scale to SI) of (max_accel_mps2, max_speed_mps, max_jerk_mps3) per flavour
-LIMIT_PARAMS: dict[Flavour, tuple[tuple[str, float], tuple[str, float], tuple[str, float]]] = {
-    Flavour.PX4: (("MPC_ACC_HOR", 1.0), ("MPC_XY_VEL_MAX", 1.0), ("MPC_JERK_AUTO", 1.0)),
-    Flavour.ARDUPILOT: (("WPNAV_ACCEL", 0.01), ("WPNAV_SPEED", 0.01), ("PSC_JERK_XY", 1.0)),
-}
+from uavchaos.mavlink.profiles import profile_of
 
 
 @dataclass(frozen=True)
@@ -44,8 +40,7 @@ def _usable(v: float | None) -> float | None:
 async def read_autopilot_limits(drone: Any, timeout_s: float = 1.0) -> AutopilotLimits:
     """Read the flavour's three limit parameters at once (each within ``timeout_s``);
     missing, non-finite or non-positive values are None."""
-    flavour = drone.flavour or Flavour.PX4
-    specs = LIMIT_PARAMS[flavour]
+    specs = profile_of(drone.flavour).limit_params
 
     async def one(name: str) -> float | None:
         try:
@@ -53,10 +48,10 @@ async def read_autopilot_limits(drone: Any, timeout_s: float = 1.0) -> Autopilot
         except ParamTimeoutError:
             return None
 
-    raw = await asyncio.gather(*(one(name) for name, _ in specs))
+    raw = await asyncio.gather(*(one(spec.name) for spec in specs))
     pairs = list(zip(raw, specs, strict=True))
-    values = [_usable(None if r is None else r * scale) for r, (_, scale) in pairs]
-    params = {name: r for r, (name, _) in pairs if r is not None}
+    values = [_usable(None if r is None else spec.to_si(r)) for r, spec in pairs]
+    params = {spec.name: r for r, spec in pairs if r is not None}
     return AutopilotLimits(values[0], values[1], values[2], params)
 
 

@@ -42,16 +42,10 @@ from uavchaos.mavlink.errors import (
 )
 from uavchaos.mavlink.fence import Fence
 from uavchaos.mavlink.geo import GeoOrigin, ned_to_geodetic
-from uavchaos.mavlink.modes import MISSION_MODE, Flavour
+from uavchaos.mavlink.profiles import AutopilotProfile, Flavour, profile_of
 from uavchaos.mavlink.streamer import FlightEvent, SampleLike
 from uavchaos.mavlink.vehicle import Drone
 from uavchaos.planning.dynamics import stopping_distance_m
-
-#: the autopilot's own waypoint acceptance radius parameter (PX4 m, ArduPilot cm)
-ACCEPTANCE_PARAM: dict[Flavour, tuple[str, float]] = {
-    Flavour.PX4: ("NAV_ACC_RAD", 1.0),
-    Flavour.ARDUPILOT: ("WPNAV_RADIUS", 0.01),
-}
 
 M = mavlink
 
@@ -362,9 +356,10 @@ class MissionReport:
 
 
 def build_mission(
-    samples: Iterable[SampleLike], cfg: MissionConfig, flavour: Flavour
+    samples: Iterable[SampleLike], cfg: MissionConfig, flavour: Flavour | AutopilotProfile
 ) -> tuple[list[MissionItem], MissionReport]:
-    """Mission items for a plan: [home placeholder (ArduPilot)], DO_CHANGE_SPEED,
+    """Mission items for a plan: [home placeholder (ArduPilot: the profile's
+    ``mission_home_item``)], DO_CHANGE_SPEED,
     NAV_TAKEOFF, decimated NAV_WAYPOINTs (inside the geofence), LAND/RTL. With
     ``cfg.fence``: :func:`fence_waypoints` (a DO_CHANGE_SPEED before every waypoint
     whose leg speed differs from the one before, param2 its acceptance radius)."""
@@ -438,7 +433,8 @@ def build_mission(
     rel = M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
     items: list[MissionItem] = []
     o = cfg.origin
-    if flavour == Flavour.ARDUPILOT:
+    prof = flavour if isinstance(flavour, AutopilotProfile) else profile_of(flavour)
+    if prof.mission_home_item:
         items.append(
             MissionItem(
                 M.MAV_CMD_NAV_WAYPOINT,
@@ -553,18 +549,19 @@ async def fly_mission(
 ) -> MissionReport:
     """Upload the decimated plan and fly it in AUTO; returns when the last item is done."""
     assert drone.flavour is not None, "connect first"
+    prof = drone.profile
     radius_read: float | None = None
     if cfg.fence is not None and cfg.autopilot_acceptance_m is None:
         # the autopilot's own acceptance radius (PX4 NAV_ACC_RAD, ArduPilot WPNAV_RADIUS
         # in cm) is checked with the items' param2: autopilots use it for waypoints
-        name, scale = ACCEPTANCE_PARAM[drone.flavour]
+        param = prof.acceptance_radius
         try:
-            radius_read = await drone.get_param(name, timeout_s=1.0) * scale
+            radius_read = param.to_si(await drone.get_param(param.name, timeout_s=1.0))
         except ParamTimeoutError:
             radius_read = None
         if radius_read is not None:
             cfg = dataclasses.replace(cfg, autopilot_acceptance_m=radius_read)
-    items, rep = build_mission(samples, cfg, drone.flavour)
+    items, rep = build_mission(samples, cfg, prof)
 
     def event(kind: str, detail: str = "") -> None:
         rep.events.append(FlightEvent(time.monotonic(), kind, detail))
@@ -605,12 +602,13 @@ async def fly_mission(
             event("acceptance_radius", f"autopilot {radius_read:g} m, items {cfg.acceptance_m:g} m")
         for problem in rep.unsafe:
             event("fence_unsafe", problem)
-        mode = MISSION_MODE[drone.flavour]
-        if drone.flavour == Flavour.ARDUPILOT and tel.mode != "GUIDED":
-            await drone.set_mode("GUIDED", **kw)
+        mode = prof.mission_mode
+        arm_in = prof.takeoff.mode_first
+        if arm_in is not None and tel.mode != arm_in:
+            await drone.set_mode(arm_in, **kw)
         if not tel.armed:
             await drone.arm(**kw)
-        first = 1 if drone.flavour == Flavour.ARDUPILOT else 0
+        first = prof.mission_first_item
         await drone.command(M.MAV_CMD_MISSION_START, (float(first), 0.0), **kw)
         if not await drone.wait_until(lambda: tel.mode == mode, 5.0):
             raise VehicleStateError(f"vehicle did not enter {mode} (mode {tel.mode})")
@@ -619,7 +617,7 @@ async def fly_mission(
         last_wp_seq = len(items) - (1 if cfg.end_action != "none" else 0) - 1
         loop = asyncio.get_running_loop()
         end = loop.time() + cfg.flight_timeout_s
-        allowed = {mode, "AUTO.LAND", "AUTO.RTL", "LAND", "RTL", "AUTO.LOITER"}
+        allowed = prof.mission_flight_modes
         while loop.time() < end:
             await asyncio.sleep(0.05)
             if tel.mode and tel.mode not in allowed:

@@ -54,7 +54,6 @@ from uavchaos.mavlink.errors import (
 )
 from uavchaos.mavlink.fence import FENCE_ACTIONS, Fence
 from uavchaos.mavlink.geo import GeoOrigin, geodetic_to_ned, ned_to_geodetic
-from uavchaos.mavlink.modes import EXTERNAL_MODE, HOLD_MODE, Flavour
 from uavchaos.mavlink.vehicle import Drone
 
 M = mavlink
@@ -470,7 +469,7 @@ class OffboardFlight:
             if drone.flavour is None:
                 await drone.wait_heartbeat(cfg.reconnect_timeout_s)
             assert drone.flavour is not None
-            self._expected_mode = EXTERNAL_MODE[drone.flavour]
+            self._expected_mode = drone.profile.external_mode
             self.report.plan_start_t_s = self.cursor.first_t_s()
             self.report.reached_t_s = self.report.plan_start_t_s
             dyn = bool(self.cursor.has_dynamics)
@@ -574,8 +573,9 @@ class OffboardFlight:
         self._hold_target = (n, e, d)
         if not tel.armed or not tel.in_air:
             self.phase = PHASE_TAKEOFF
-            if drone.flavour == Flavour.ARDUPILOT and tel.mode != "GUIDED":
-                await drone.set_mode("GUIDED", **self._cmd_kw())
+            takeoff = drone.profile.takeoff
+            if takeoff.mode_first is not None and tel.mode != takeoff.mode_first:
+                await drone.set_mode(takeoff.mode_first, **self._cmd_kw())
             if not tel.armed:
                 await drone.arm(**self._cmd_kw())
                 self._event("armed")
@@ -588,7 +588,8 @@ class OffboardFlight:
                 if alt >= want_m:
                     return True
                 # PX4 ends AUTO.TAKEOFF in Hold at MIS_TAKEOFF_ALT if it took another altitude
-                return drone.flavour == Flavour.PX4 and tel.mode == "AUTO.LOITER" and alt > 1.0
+                ends_in = takeoff.ends_in
+                return ends_in is not None and tel.mode == ends_in and alt > 1.0
 
             ok = await self._wait(climbed, cfg.takeoff_timeout_s)
             if not ok:
@@ -692,7 +693,7 @@ class OffboardFlight:
         self._in_control = False
         # fresh telemetry before deciding
         await self.drone.wait_message("HEARTBEAT", 2.0)
-        hold = HOLD_MODE[self.drone.flavour]
+        hold = self.drone.profile.hold_mode
         if tel.armed and tel.in_air and tel.mode not in (self._expected_mode, hold):
             raise ModeChangedError(tel.mode, self._expected_mode)
         t_resume = self.report.reached_t_s
@@ -828,7 +829,7 @@ class OffboardFlight:
         self.phase = PHASE_DONE  # stop streaming: the autopilot's own mode takes over
         action = cfg.fence_action
         if action == "hold":
-            await drone.set_mode(HOLD_MODE[drone.flavour], **self._cmd_kw())
+            await drone.set_mode(drone.profile.hold_mode, **self._cmd_kw())
         elif action == "land":
             await drone.land(**self._cmd_kw())
         else:
@@ -858,7 +859,7 @@ class OffboardFlight:
         if tel.mode == self._expected_mode:
             return
         assert self.drone.flavour is not None
-        hold = HOLD_MODE[self.drone.flavour]
+        hold = self.drone.profile.hold_mode
         if tel.mode == hold and tel.heartbeat_gap_s > 1.0:
             # the autopilot's offboard-loss failsafe after a link hiccup: resume
             self._in_control = False

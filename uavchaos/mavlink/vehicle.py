@@ -34,7 +34,13 @@ from uavchaos.mavlink.errors import (
     ParamTimeoutError,
 )
 from uavchaos.mavlink.geo import GeoOrigin
-from uavchaos.mavlink.modes import Flavour, decode_mode, encode_mode, flavour_of_autopilot
+from uavchaos.mavlink.profiles import (
+    DEFAULT_PROFILE,
+    AutopilotProfile,
+    Flavour,
+    profile_for_autopilot,
+    profile_of,
+)
 from uavchaos.mavlink.transport import Transport, make_transport, parse_connection
 
 if TYPE_CHECKING:
@@ -208,6 +214,12 @@ class Drone:
     def transport(self) -> Transport:
         return self._transport
 
+    @property
+    def profile(self) -> AutopilotProfile:
+        """The flavour's profile (modes, take-off rules, parameters); before the first
+        heartbeat, :data:`~uavchaos.mavlink.profiles.DEFAULT_PROFILE`."""
+        return profile_of(self.flavour)
+
     async def _heartbeat_loop(self) -> None:
         period = 1.0 / self.heartbeat_rate_hz
         while not self._closed:
@@ -278,7 +290,7 @@ class Drone:
             if src != self.target_system or msg.get_srcComponent() != self.target_component:
                 return
             if self.flavour is None:
-                self.flavour = flavour_of_autopilot(msg.autopilot) or Flavour.PX4
+                self.flavour = (profile_for_autopilot(msg.autopilot) or DEFAULT_PROFILE).flavour
             now = time.monotonic()
             tel = self.telemetry
             tel.heartbeat_gap_s = now - tel.heartbeat_t_s
@@ -287,7 +299,7 @@ class Drone:
             tel.base_mode = msg.base_mode
             tel.custom_mode = msg.custom_mode
             tel.system_status = msg.system_status
-            tel.mode = decode_mode(self.flavour, msg.custom_mode)
+            tel.mode = self.profile.modes.decode(msg.custom_mode)
             self._hb_event.set()
         elif self.target_system is None or src != self.target_system:
             return
@@ -438,11 +450,12 @@ class Drone:
         )
 
     async def takeoff(self, altitude_m: float, **kw: Any) -> None:
-        """Take off to ``altitude_m`` above home (ArduPilot: needs GUIDED first)."""
-        if self.flavour == Flavour.ARDUPILOT:
+        """Take off to ``altitude_m`` above home (ArduPilot: needs GUIDED first, see
+        ``profile.takeoff.mode_first``)."""
+        if not self.profile.takeoff.altitude_amsl:
             alt = float(altitude_m)  # relative altitude, metres
         else:
-            if self.telemetry.home is None:  # PX4 takes an AMSL altitude: learn home first
+            if self.telemetry.home is None:  # an AMSL altitude (PX4): learn home first
                 with contextlib.suppress(Exception):
                     await self.request_message(M.MAVLINK_MSG_ID_HOME_POSITION, retries=0)
                     await self.wait_until(lambda: self.telemetry.home is not None, 1.0)
@@ -459,12 +472,12 @@ class Drone:
     async def land(self, **kw: Any) -> None:
         # done once the vehicle shows LAND, or has landed and disarmed already (a lost ACK
         # is re-sent; a disarmed vehicle refuses LAND)
-        land_modes = ("AUTO.LAND", "LAND")
-        kw.setdefault("done", lambda: self.telemetry.mode in land_modes or not self.telemetry.armed)
+        land_mode = self.profile.land_mode
+        kw.setdefault("done", lambda: self.telemetry.mode == land_mode or not self.telemetry.armed)
         await self.command(M.MAV_CMD_NAV_LAND, (0.0, 0.0, 0.0, math.nan), **kw)
 
     async def return_to_launch(self, **kw: Any) -> None:
-        rtl_modes = ("AUTO.RTL", "RTL", "AUTO.LAND", "LAND")
+        rtl_modes = self.profile.rtl_modes
         kw.setdefault("done", lambda: self.telemetry.mode in rtl_modes or not self.telemetry.armed)
         await self.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH, (), **kw)
 
@@ -473,14 +486,11 @@ class Drone:
         ``GUIDED``, ``AUTO``...) with DO_SET_MODE."""
         assert self.flavour is not None
         name = name.upper()
-        custom = encode_mode(self.flavour, name)
+        mode_params = self.profile.modes.set_mode_params(name)
         base = float(M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
         if self.telemetry.armed:
             base += M.MAV_MODE_FLAG_SAFETY_ARMED
-        if self.flavour == Flavour.PX4:
-            params = (base, float((custom >> 16) & 0xFF), float((custom >> 24) & 0xFF))
-        else:
-            params = (base, float(custom))
+        params = (base, *mode_params)
         await self.command(
             M.MAV_CMD_DO_SET_MODE, params, done=lambda: self.telemetry.mode == name, **kw
         )
@@ -539,7 +549,7 @@ class Drone:
                 attempts += 1
                 with contextlib.suppress(TimeoutError):
                     msg = await asyncio.wait_for(asyncio.shield(fut), slot)
-                    bytewise = self.flavour != Flavour.ARDUPILOT
+                    bytewise = self.profile.param_bytewise
                     return decode_param_value(msg.param_value, msg.param_type, bytewise)
             raise ParamTimeoutError(name, timeout_s, attempts)
         finally:
