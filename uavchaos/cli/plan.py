@@ -5,6 +5,9 @@ Examples::
     uavchaos plan --preset 50m-0obs --system arnold --out out/plan.ndjson --plot out/plan.png
     uavchaos plan --area area.geojson --obstacles nofly.geojson --start 5,15 --seed 3 \\
         --system arnold --transit logistic --techniques orientation,zoning --c 0.65
+
+Every option flag is derived from the option declarations (uavchaos/planning/options.py):
+same ranges and defaults as the library and the REST API; "none" gives null.
 """
 
 from __future__ import annotations
@@ -18,6 +21,17 @@ from typing import Any
 
 from uavchaos.cli import CLIError
 from uavchaos.errors import InvalidInputError
+from uavchaos.planning.options import (
+    VALUE_MODELS,
+    Options,
+    PlannerOptions,
+    SensorOptions,
+    StopOptions,
+    VehicleOptions,
+    cli_flag,
+    describe,
+    option_spec,
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -32,50 +46,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     where.add_argument("--area", type=Path, help="GeoJSON Polygon/Feature/FeatureCollection")
     where.add_argument("--obstacles", type=Path, help="GeoJSON with obstacle polygons")
     where.add_argument("--start", help="start point NORTH_M,EAST_M (default: preset's start)")
-    veh = p.add_argument_group("vehicle and sensor")
-    veh.add_argument("--speed", type=float, default=1.0, help="speed_mps (default 1)")
-    veh.add_argument("--altitude", type=float, default=10.0, help="altitude_m (default 10)")
-    veh.add_argument(
-        "--model",
-        choices=("unicycle", "multicopter"),
-        default="unicycle",
-        help="vehicle model: the thesis' unicycle (default here) or a multicopter with "
-        "acceleration and jerk limits (the default of everything that flies)",
-    )
-    veh.add_argument(
-        "--max-accel", type=float, default=3.0, help="max_accel_mps2 (PX4 MPC_ACC_HOR, 3)"
-    )
-    veh.add_argument(
-        "--max-jerk",
-        type=_optional_float,
-        default=4.0,
-        help="max_jerk_mps3 (PX4 MPC_JERK_AUTO, 4; 'none': no jerk term)",
-    )
-    veh.add_argument("--max-speed", type=float, default=None, help="max_speed_mps bound")
-    veh.add_argument("--sensing-range", type=float, default=1.0, help="range_m (default 1)")
-    veh.add_argument("--coverage-model", choices=("thesis", "footprint"), default="thesis")
-    veh.add_argument("--cell", type=float, default=None, help="grid cell_m (default by model)")
-    pl = p.add_argument_group("planner")
-    pl.add_argument("--system", default="arnold", help="flow or map driving the heading")
-    pl.add_argument("--index", type=int, default=3, help="state coordinate for the heading (1-3)")
-    pl.add_argument("--seed", type=int, default=None, help="perturb the initial state (seeded)")
-    pl.add_argument("--eps", type=float, default=1e-4, help="adaptive RK4 tolerance")
-    pl.add_argument("--integrator", choices=("adaptive", "rk4"), default="adaptive")
-    pl.add_argument("--transit", default=None, help="map for the chaotic transit line")
-    pl.add_argument("--techniques", default="", help="comma list: orientation,zoning,scaling")
-    pl.add_argument("--c", type=float, default=0.65, help="zoning criterion c (eq. 4.1)")
-    pl.add_argument("--f", type=float, default=1.0, help="system scaling factor f")
-    pl.add_argument("--zones", default="4x4", help="zoning grid, e.g. 4x4")
-    pl.add_argument(
-        "--extra",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="technique option (repeatable), e.g. zone_policy=free-centroid; see docs/hybrid.md",
-    )
-    stop = p.add_argument_group("stop condition")
-    stop.add_argument("--target", type=float, default=0.9, help="coverage target (default 0.9)")
-    stop.add_argument("--max-time", type=float, default=None, help="time limit t_s")
+    groups = {
+        "vehicle": p.add_argument_group("vehicle"),
+        "sensor": p.add_argument_group("sensor"),
+        "planner": p.add_argument_group("planner (technique options: --extra, docs/hybrid.md)"),
+        "stop": p.add_argument_group("stop condition"),
+    }
+    for model in VALUE_MODELS:
+        for name in model.model_fields:
+            _add_flag(groups[model.section], model, name)
     out = p.add_argument_group("output")
     out.add_argument("--out", type=Path, help="samples file: .ndjson or .csv")
     out.add_argument("--plot", type=Path, help="PNG of path, obstacles and covered cells")
@@ -84,13 +63,125 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _optional_float(text: str) -> float | None:
-    if text.strip().lower() in ("none", "null", "off"):
+# ------------------------------------------------------------- derived option flags
+# Every option of VehicleOptions, SensorOptions, PlannerOptions and StopOptions
+# (uavchaos/planning/options.py) is a flag: named by options.CLI_FLAGS or after the
+# field, its help and default from the declaration. The flag's text becomes a value
+# (_from_text) that the library validates, so the CLI accepts exactly what the library
+# and the REST API accept; "none" gives null.
+_LIST_FORMS = {"zones": "NxM", "techniques": "A,B", "targets": "X,Y"}
+
+
+def _dest(model: type[Options], name: str) -> str:
+    return f"opt__{model.section}__{name}"
+
+
+def _add_flag(group: Any, model: type[Options], name: str) -> None:
+    info = model.model_fields[name]
+    spec = option_spec(model, name)
+    flag = cli_flag(model, name)
+    extra = info.json_schema_extra if isinstance(info.json_schema_extra, dict) else {}
+    unit = f" [{extra['unit']}]" if "unit" in extra else ""
+    default = info.get_default(call_default_factory=True)
+    text = f"{info.description}{unit}; {describe(spec)}"
+    kw: dict[str, Any] = {"dest": _dest(model, name), "default": None}
+    if spec.kind == "dict":
+        help_ = (
+            "technique option KEY=VALUE (repeatable), e.g. zone_policy=free-centroid"
+            if name == "extra"
+            else f"{info.description} (KEY=VALUE, repeatable)"
+        )
+        group.add_argument(flag, action="append", metavar="KEY=VALUE", help=help_, **kw)
+        return
+    if spec.kind == "bool":
+        group.add_argument(flag, action=argparse.BooleanOptionalAction, help=text, **kw)
+        return
+    if spec.kind == "tuple":
+        shown = "x".join(map(str, default)) if name == "zones" else ",".join(map(str, default))
+        metavar = _LIST_FORMS.get(name, "A,B")
+    else:
+        shown = "none" if default is None else str(default)
+        metavar = (
+            name.upper() if spec.kind != "choice" else "{" + ",".join(map(str, spec.choices)) + "}"
+        )
+    group.add_argument(flag, metavar=metavar, help=f"{text} (default {shown})", **kw)
+
+
+def _scalar(text: str) -> Any:
+    """A flag's text as a value: none/null, true/false, an int, a float, else the text."""
+    low = text.strip().lower()
+    if low in ("none", "null"):
         return None
+    if low in ("true", "false"):
+        return low == "true"
+    for conv in (int, float):
+        try:
+            return conv(text)
+        except ValueError:
+            continue
+    return text
+
+
+def _from_text(model: type[Options], name: str, raw: Any) -> Any:
+    spec = option_spec(model, name)
+    if spec.kind == "dict":
+        return parse_extra(raw, cli_flag(model, name)) if raw else None
+    if spec.kind == "bool":
+        return raw
+    text = str(raw)
+    if spec.kind == "tuple":
+        if name == "zones":
+            parts = text.lower().replace(",", "x").split("x")
+        else:
+            parts = [t for t in text.split(",") if t.strip()]
+        item = spec.item
+        if item is not None and item.kind == "str":
+            return tuple(t.strip() for t in parts)
+        return tuple(_scalar(t) for t in parts)
+    if spec.kind == "str":
+        return None if spec.nullable and text.strip().lower() in ("none", "null") else text
+    if spec.kind == "choice" and all(isinstance(c, str) for c in spec.choices):
+        return text
+    return _scalar(text)
+
+
+def option_values(args: argparse.Namespace, model: type[Options]) -> dict[str, Any]:
+    """The options of ``model`` given on the command line (absent ones: the declared
+    default), as values for the library's value type."""
+    out: dict[str, Any] = {}
+    for name in model.model_fields:
+        raw = getattr(args, _dest(model, name), None)
+        if raw is not None:
+            out[name] = _from_text(model, name, raw)
+    return out
+
+
+def _flag_error(exc: InvalidInputError) -> InvalidInputError:
+    """Name the flag next to the option: ``--speed (vehicle.speed_mps): ...``."""
+    field = exc.field
+    if field.startswith("planner.extra."):
+        return InvalidInputError(f"--extra {field.removeprefix('planner.extra.')}", exc.reason)
+    for model in VALUE_MODELS:
+        for name in model.model_fields:
+            if field == f"{model.section}.{name}" or field.startswith(f"{model.section}.{name}."):
+                return InvalidInputError(f"{cli_flag(model, name)} ({field})", exc.reason)
+    return exc
+
+
+def value_types(args: argparse.Namespace) -> tuple[Any, Any, Any, Any]:
+    """(Vehicle, Sensor, PlannerConfig, StopCondition) from the flags; a bad value is an
+    InvalidInputError naming the flag and the option."""
+    from uavchaos.planning.planner import PlannerConfig
+    from uavchaos.planning.types import Sensor, StopCondition, Vehicle
+
     try:
-        return float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number or 'none', got {text!r}") from None
+        vehicle = Vehicle(**option_values(args, VehicleOptions))
+        sensor = Sensor(**option_values(args, SensorOptions))
+        config = PlannerConfig(**option_values(args, PlannerOptions))
+        stop = StopCondition(**option_values(args, StopOptions))
+    except InvalidInputError as exc:
+        raise _flag_error(exc) from None
+    return vehicle, sensor, config, stop
 
 
 def _pair(text: str, field: str) -> tuple[float, float]:
@@ -103,13 +194,13 @@ def _pair(text: str, field: str) -> tuple[float, float]:
     return (a, b)
 
 
-def parse_extra(items: list[str]) -> dict[str, object]:
+def parse_extra(items: list[str], flag: str = "--extra") -> dict[str, object]:
     """``KEY=VALUE`` options: VALUE becomes a bool, int or float when it reads as one."""
     out: dict[str, object] = {}
     for item in items:
         key, sep, text = item.partition("=")
         if not sep or not key.strip():
-            raise InvalidInputError("--extra", f"expected KEY=VALUE, got {item!r}")
+            raise InvalidInputError(flag, f"expected KEY=VALUE, got {item!r}")
         value: object = text
         if text.lower() in ("true", "false"):
             value = text.lower() == "true"
@@ -121,7 +212,7 @@ def parse_extra(items: list[str]) -> dict[str, object]:
                 except ValueError:
                     continue
         if isinstance(value, float) and not math.isfinite(value):
-            raise InvalidInputError("--extra", f"{key}: value must be finite")
+            raise InvalidInputError(flag, f"{key}: value must be finite")
         out[key.strip()] = value
     return out
 
@@ -163,38 +254,10 @@ def build_environment(args: argparse.Namespace):
 
 
 def build_planner(args: argparse.Namespace):
-    from uavchaos.planning.planner import PlannerConfig, make_planner
-    from uavchaos.planning.types import Sensor, StopCondition, Vehicle
+    from uavchaos.planning.planner import make_planner
 
     env = build_environment(args)
-    try:
-        zx, zy = (int(v) for v in args.zones.lower().split("x"))
-    except ValueError:
-        raise InvalidInputError("--zones", f"expected NxM, got {args.zones!r}") from None
-    techniques = tuple(t.strip() for t in args.techniques.split(",") if t.strip())
-    config = PlannerConfig(
-        system=args.system,
-        index=args.index,
-        seed=args.seed,
-        eps=args.eps,
-        integrator=args.integrator,
-        extra=parse_extra(args.extra),
-        transit=args.transit,
-        techniques=techniques,
-        c=args.c,
-        f=args.f,
-        zones=(zx, zy),
-    )
-    stop = StopCondition(target_coverage=args.target, max_time_s=args.max_time)
-    vehicle = Vehicle(
-        speed_mps=args.speed,
-        altitude_m=args.altitude,
-        model=args.model,
-        max_accel_mps2=args.max_accel,
-        max_jerk_mps3=args.max_jerk,
-        max_speed_mps=args.max_speed,
-    )
-    sensor = Sensor(range_m=args.sensing_range, model=args.coverage_model, cell_m=args.cell)
+    vehicle, sensor, config, stop = value_types(args)
     return make_planner(env, vehicle, sensor, config, stop)
 
 
