@@ -7,6 +7,7 @@ Lists may also be given comma-separated (``UAVCHAOS_API_KEYS=k1,k2``).
 from __future__ import annotations
 
 import ipaddress
+import json
 from pathlib import Path
 from typing import Annotated
 
@@ -82,8 +83,6 @@ class Settings(BaseSettings):
         if isinstance(v, str):
             s = v.strip()
             if s.startswith("["):
-                import json
-
                 return json.loads(s)
             return [k.strip() for k in s.split(",") if k.strip()]
         return v

@@ -17,6 +17,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from service.schemas import ErrorOut
 from uavchaos.errors import InvalidInputError
 
 log = logging.getLogger("uavchaos.service")
@@ -94,8 +95,6 @@ def install_handlers(app: FastAPI) -> None:
 
 #: OpenAPI ``responses`` shared by the routes.
 def responses(*codes: int) -> dict[int | str, dict[str, Any]]:
-    from service.schemas import ErrorOut
-
     text = {
         401: "missing or unknown API key",
         404: "no such mission (for this API key)",

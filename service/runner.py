@@ -34,13 +34,16 @@ from typing import Any
 import anyio
 import numpy as np
 
+import uavchaos
 from service.build import MissionInputs, build_inputs, times_dict
 from service.config import Settings
 from service.db import ACTIVE, MissionRow, MissionStore
 from service.schemas import MissionCreate
 from uavchaos.errors import InvalidInputError
+from uavchaos.planning.environment import Environment
 from uavchaos.planning.geodesy import Origin
-from uavchaos.planning.types import SampleBlock
+from uavchaos.planning.planner import PlannerConfig, make_planner
+from uavchaos.planning.types import SampleBlock, Sensor, StopCondition, Vehicle
 from uavchaos.runtime import freeze_long_lived_objects
 
 log = logging.getLogger("uavchaos.service")
@@ -54,8 +57,6 @@ def checkpoint_version() -> str:
     checkpoint is used only by the code that wrote it (another version of the planner
     could continue it differently, and the stream would no longer be the same bytes).
     Computed once, when a patrol first stores or loads a checkpoint."""
-    import uavchaos
-
     root = Path(uavchaos.__file__).parent
     h = hashlib.sha256(uavchaos.__version__.encode())
     for f in sorted(root.rglob("*.py")):
@@ -65,8 +66,6 @@ def checkpoint_version() -> str:
 
 
 def default_planner_factory(inputs: MissionInputs) -> Any:
-    from uavchaos.planning.planner import make_planner
-
     return make_planner(inputs.env, inputs.vehicle, inputs.sensor, inputs.config, inputs.stop)
 
 
@@ -594,10 +593,6 @@ class MissionRegistry:
 
 def warm_up() -> None:
     """Compile the numba kernels once (a tiny plan), so the first mission is fast."""
-    from uavchaos.planning.environment import Environment
-    from uavchaos.planning.planner import PlannerConfig, make_planner
-    from uavchaos.planning.types import Sensor, StopCondition, Vehicle
-
     env = Environment.rectangle(10.0, 10.0, start_ne=(1.0, 1.0))
     for system in ("arnold", "henon"):
         try:

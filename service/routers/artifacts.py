@@ -27,8 +27,10 @@ from service.build import MissionInputs
 from service.db import ACTIVE
 from service.deps import MissionRowDep, RegistryDep, SettingsDep
 from service.errors import responses
+from service.routers.flights import latest_flight
 from uavchaos import artifacts as export
 from uavchaos.errors import InvalidInputError
+from uavchaos.planning.coverage import path_length_m
 from uavchaos.plotting import GridGeometry, plot_coverage
 
 router = APIRouter(prefix="/v1/missions", tags=["artifacts"])
@@ -129,7 +131,7 @@ def plan_metrics(
 ) -> dict[str, Any]:
     """What the plan so far achieves (uavchaos.planning.coverage) and how hard it is to
     predict (uavchaos.planning.unpredictability); NaN (too short a plan) becomes null."""
-    from uavchaos.planning.coverage import path_length_m
+    # in-function: unpredictability loads scipy.spatial (~0.5 s of service start-up)
     from uavchaos.planning.unpredictability import lyapunov_heading, prediction_error
 
     pe = prediction_error(t, n, e, analog=True)
@@ -249,8 +251,6 @@ async def get_artifact(
 def flight_metrics(request: Request, mission_id: str) -> dict[str, Any] | None:
     """The mission's latest flight as flown (reported positions): status, outcome,
     max_excursion_m, fence events (count and list); None when it has no flight."""
-    from service.routers.flights import latest_flight
-
     f = latest_flight(request, mission_id)
     if f is None:
         return None

@@ -24,13 +24,15 @@ import time
 from collections.abc import Iterator
 from typing import Annotated, Any, Literal
 
+import numpy as np
 from fastapi import APIRouter, HTTPException, Path, Request
 from fastapi.concurrency import run_in_threadpool
 from pydantic import BaseModel, ConfigDict, Field
 
 from service.deps import MissionRowDep, RegistryDep, SettingsDep
-from service.errors import responses
+from service.errors import LimitExceeded, responses
 from uavchaos.errors import InvalidInputError
+from uavchaos.planning.coverage import CoverageGrid
 
 router = APIRouter(prefix="/v1/missions", tags=["flights"])
 log = logging.getLogger("uavchaos.service")
@@ -194,8 +196,6 @@ class Flight:
         store: Any = None,
         fence: Any = None,
     ) -> None:
-        from uavchaos.planning.coverage import CoverageGrid
-
         self.store = store
 
         key_hex = body.signing_key_hex or default_signing_key_hex
@@ -220,12 +220,14 @@ class Flight:
         self.limits: Any = None  # FlownLimits once read
 
     def origin(self) -> Any:
+        # in-function: uavchaos.mavlink (pymavlink) costs ~0.3 s of service start-up
         from uavchaos.mavlink.geo import GeoOrigin
 
         o = self.inputs.origin
         return None if o is None else GeoOrigin(o.lat_deg, o.lon_deg, o.alt_m)
 
     async def run(self) -> None:
+        # in-function: uavchaos.mavlink (pymavlink) costs ~0.3 s of service start-up
         from uavchaos.mavlink import Drone, FlightConfig, MavlinkError, OffboardFlight
 
         body = self.body
@@ -325,8 +327,6 @@ class Flight:
 
     def coverage(self) -> float:
         """Incrementally add the newly reported positions to the coverage grid."""
-        import numpy as np
-
         if self.flight is None:
             return 0.0
         pts = self.flight.report.reported[self._cov_index :]
@@ -428,6 +428,7 @@ async def create_flight(
     settings: SettingsDep,
     request: Request,
 ) -> FlightOut:
+    # in-function: uavchaos.mavlink (pymavlink) costs ~0.3 s of service start-up
     from uavchaos.mavlink import parse_connection
 
     parse_connection(body.connection)  # 422 on a bad string (InvalidInputError)
@@ -443,8 +444,6 @@ async def create_flight(
     flights = _flights(request)
     active = [f for f in flights.values() if f.status in ("connecting", "flying")]
     if len(active) >= MAX_FLIGHTS:
-        from service.errors import LimitExceeded
-
         raise LimitExceeded(429, "", f"{MAX_FLIGHTS} flights are active")
     from uavchaos.mavlink.fence import Fence
 

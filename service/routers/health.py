@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
+import uavchaos
 from service.deps import RegistryDep
 from service.schemas import Health
 
@@ -12,8 +13,6 @@ router = APIRouter(tags=["health"])
 
 @router.get("/healthz", response_model=Health, summary="Liveness")
 async def healthz(registry: RegistryDep) -> Health:
-    import uavchaos
-
     return Health(
         status="ok",
         version=getattr(uavchaos, "__version__", "0"),

@@ -24,6 +24,7 @@ from service.deps import MissionRowDep, RegistryDep, SettingsDep, ws_owner
 from service.errors import LimitExceeded, responses
 from service.runner import MissionRegistry, MissionRunner, StreamLimitError
 from service.schemas import Waypoint
+from uavchaos.errors import InvalidInputError
 
 router = APIRouter(prefix="/v1/missions", tags=["waypoints"])
 
@@ -77,8 +78,6 @@ def _start_seq(from_seq: int | None, last_event_id: str | None) -> int:
         except ValueError:
             last = -2
         if last < -1 or last > 2**53:
-            from uavchaos.errors import InvalidInputError
-
             raise InvalidInputError("Last-Event-ID", "must be the integer seq last received")
         return last + 1
     return 0
