@@ -65,6 +65,7 @@ def plot_coverage(
     ``free_mask`` (optional, same shape) shades the free cells not yet covered. The path is
     thinned to ``max_path_points`` (every k-th sample) for drawing only.
     """
+    # in-function: matplotlib is the optional "plot" extra (and ~0.5 s to import)
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -164,6 +165,7 @@ def plot_flight(
     """A flight: the fence (area outline, no-fly zones and, dashed, the area shrunk and
     the zones grown by ``fence_margin_m``), the plan (grey) and the flown track (the
     vehicle's reported positions, blue); fence events as red crosses. x = east_m."""
+    # in-function: matplotlib is the optional "plot" extra (and ~0.5 s to import)
     import matplotlib
 
     matplotlib.use("Agg", force=False)

@@ -17,6 +17,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from uavchaos.analysis.bifurcation import BifurcationResult  # noqa: E402
+from uavchaos.systems import get_system  # noqa: E402
 
 COORD_NAMES = ("x", "y", "z")
 
@@ -44,8 +45,6 @@ def plot_bifurcation(result: BifurcationResult, path: Path | str, title: str | N
 
 
 def _is_flow(result: BifurcationResult) -> bool:
-    from uavchaos.systems import get_system
-
     return get_system(result.system).kind == "flow"
 
 

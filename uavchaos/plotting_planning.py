@@ -31,6 +31,7 @@ class Panel:
 
 
 def plot_trajectory_panels(panels: Sequence[Panel], path: str | Path, ncols: int = 2) -> Path:
+    # in-function: matplotlib is the optional "plot" extra (and ~0.5 s to import)
     import matplotlib
 
     matplotlib.use("Agg")

@@ -22,6 +22,9 @@ import numpy as np
 
 from uavchaos.analysis.lyapunov import largest_lyapunov
 from uavchaos.errors import InvalidInputError
+from uavchaos.planning.environment import get_preset
+from uavchaos.planning.planner import PlannerConfig, make_planner
+from uavchaos.planning.types import Sensor, StopCondition, Vehicle
 from uavchaos.systems import SYSTEMS, get_system
 
 TARGET = 0.9
@@ -162,9 +165,6 @@ def default_index(system: str) -> int:
 
 def _one_run(args: tuple[str, int, int, str, float, float]) -> tuple[float, float, bool | None]:
     system, index, seed, preset, time_limit_s, range_m = args
-    from uavchaos.planning.environment import get_preset
-    from uavchaos.planning.planner import PlannerConfig, make_planner
-    from uavchaos.planning.types import Sensor, StopCondition, Vehicle
 
     env = get_preset(preset)
     config = PlannerConfig(system=system, index=index, seed=seed)

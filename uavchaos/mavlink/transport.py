@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 from uavchaos.errors import InvalidInputError
+from uavchaos.mavlink.errors import ConnectionFailedError
 
 Kind = Literal["udpin", "udpout", "tcp", "serial"]
 DEFAULT_BAUD = 57600
@@ -151,8 +152,6 @@ class UdpTransport(Transport):
                 )
                 self.peer = (ep.host, ep.port)
         except OSError as exc:
-            from uavchaos.mavlink.errors import ConnectionFailedError
-
             raise ConnectionFailedError(f"{ep}: {exc}") from exc
         self._tr = tr
         self.connected = True
@@ -189,8 +188,6 @@ class TcpTransport(Transport):
     async def open(self, on_bytes: OnBytes) -> None:
         self.on_bytes = on_bytes
         if not await self._connect():
-            from uavchaos.mavlink.errors import ConnectionFailedError
-
             raise ConnectionFailedError(f"{self.endpoint}: connection refused")
 
     async def _connect(self) -> bool:
@@ -255,11 +252,9 @@ class SerialTransport(Transport):
         self.on_bytes: OnBytes = lambda _b: None
 
     async def open(self, on_bytes: OnBytes) -> None:
-        from uavchaos.mavlink.errors import ConnectionFailedError
-
         self.on_bytes = on_bytes
         try:
-            import serial  # pyserial
+            import serial  # pyserial; in-function: only serial links need it
         except ImportError as exc:  # pragma: no cover - pyserial is a dependency
             raise ConnectionFailedError("serial links need the pyserial package") from exc
         try:

@@ -18,7 +18,7 @@ from typing import Any
 
 import shapely
 from shapely.geometry import MultiPolygon, Point, Polygon, box, shape
-from shapely.ops import unary_union
+from shapely.ops import nearest_points, unary_union
 from shapely.validation import explain_validity
 
 from uavchaos.errors import InvalidInputError
@@ -185,7 +185,6 @@ def default_start(area: Polygon, obstacles: Sequence[Polygon]) -> tuple[float, f
     inner = free.buffer(-0.5)
     target = free if inner.is_empty else inner
     minx, miny, _, _ = area.bounds
-    from shapely.ops import nearest_points
 
     p = nearest_points(target, Point(minx, miny))[0]
     if not target.covers(p):
