@@ -17,6 +17,7 @@ from uavchaos.mavlink.profiles import (
     DEFAULT_PROFILE,
     PROFILES,
     PX4,
+    PX4_MODES,
     AutopilotProfile,
     Flavour,
     profile_for_autopilot,
@@ -61,7 +62,7 @@ def test_px4_table_is_pymavlinks(name: str) -> None:
     assert number == px4_expected(name)
     assert PX4.modes.decode(number) == name
     assert PX4.modes.encode(name.lower()) == number
-    main, sub = modes.px4_main_sub(name)
+    main, sub = PX4_MODES.main_sub(name)
     assert PX4.modes.set_mode_params(name) == (float(main), float(sub))
     assert number == main << 16 | sub << 24
     if name != "AUTO.READY":  # pymavlink has no name for it
@@ -96,7 +97,6 @@ def test_decoding_rules_are_the_old_ones() -> None:
 
 def test_modes_module_is_the_profiles_view() -> None:
     for flavour, prof in PROFILES.items():
-        assert modes.mode_names(flavour) == prof.modes.names()
         for name in prof.modes.names():
             assert modes.decode_mode(flavour, modes.encode_mode(flavour, name)) == name
         assert modes.EXTERNAL_MODE[flavour] == prof.external_mode
