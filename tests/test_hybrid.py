@@ -13,13 +13,26 @@ from hypothesis import strategies as st
 from tests.test_planner import star_polygon
 from uavchaos.planning.environment import PRESETS, get_preset
 from uavchaos.planning.planner import Planner, PlannerConfig
+from uavchaos.planning.techniques import technique_names
+from uavchaos.planning.techniques.zoning import POLICIES
 from uavchaos.planning.types import StopCondition
 
-TECHNIQUE_SETS = [
-    combo
-    for r in range(1, 4)
-    for combo in itertools.combinations(("orientation", "zoning", "scaling"), r)
-] + [("orientation", "frontier"), ("frontier", "scaling"), ("orientation", "chase", "scaling")]
+# Every registered technique alone, with orientation, with scaling and with both (and
+# the thesis' combinations): a technique is covered by registering it.
+TECHNIQUE_SETS = list(
+    dict.fromkeys(
+        [
+            combo
+            for r in range(1, 4)
+            for combo in itertools.combinations(("orientation", "zoning", "scaling"), r)
+        ]
+        + [
+            tuple(dict.fromkeys(n for n in ("orientation", t, "scaling") if n in keep))
+            for t in technique_names()
+            for keep in ({t}, {"orientation", t}, {t, "scaling"}, {"orientation", t, "scaling"})
+        ]
+    )
+)
 
 
 def check_safe(env, res, v: float = 1.0) -> None:
@@ -45,7 +58,7 @@ def check_safe(env, res, v: float = 1.0) -> None:
     system=st.sampled_from([("arnold", "logistic"), ("lorenz", "henon"), ("arnold", "henon")]),
     c=st.sampled_from([0.1, 0.65, 1.0, 2.0]),
     f=st.sampled_from([1.0, 2.0, 4.0]),
-    policy=st.sampled_from(["auto", "density", "distance", "free-centroid", "frontier"]),
+    policy=st.sampled_from(sorted(POLICIES)),
 )
 def test_safety_invariant_every_combination(preset, techniques, seed, system, c, f, policy):
     env = get_preset(preset)

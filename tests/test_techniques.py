@@ -20,6 +20,7 @@ from uavchaos.planning.techniques.transit import (
     retime,
 )
 from uavchaos.planning.techniques.zoning import (
+    POLICIES,
     Zones,
     criterion_holds,
     rank_zones,
@@ -70,7 +71,7 @@ def test_visited_cells_distinct_and_entries() -> None:
 
 # ------------------------------------------------------------------------------ zones
 @pytest.mark.parametrize("preset", ["50m-1obs", "50m-4obs", "50m-5obs"])
-@pytest.mark.parametrize("policy", ["auto", "density", "distance", "free-centroid", "frontier"])
+@pytest.mark.parametrize("policy", sorted(POLICIES))
 def test_no_destination_inside_an_obstacle(preset: str, policy: str) -> None:
     env = get_preset(preset)
     planner = Planner(env)

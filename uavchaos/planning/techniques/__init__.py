@@ -56,6 +56,12 @@ def _load() -> None:
             importlib.import_module(f"{__name__}.{info.name}")
 
 
+def technique_names() -> list[str]:
+    """The registered techniques' names, sorted (tests iterate over these)."""
+    _load()
+    return sorted(TECHNIQUES)
+
+
 def option_models() -> dict[str, type[TechniqueOptions]]:
     """Every registered technique's option model, by technique name."""
     _load()

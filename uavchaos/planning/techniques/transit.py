@@ -34,6 +34,7 @@ import numpy as np
 from numba import njit
 
 from uavchaos.planning.freespace import FreeSpace, first_crossing, point_in_free
+from uavchaos.planning.techniques.contract import PlannerView
 from uavchaos.systems import get_system
 from uavchaos.systems.dispatch import map_id, map_step
 
@@ -348,7 +349,7 @@ def densify(
 
 
 def fly(
-    planner,
+    planner: PlannerView,
     xs: np.ndarray,
     ys: np.ndarray,
     chunk: int = 256,
@@ -365,12 +366,12 @@ def fly(
     if max_step_m is not None:
         xs, ys = densify(xs, ys, start, max_step_m)
     xs, ys, t = retime(xs, ys, start, planner.t_s, planner.vehicle.speed_mps)
-    t_max = planner._t_max()
+    t_max = planner.time_limit_s
     for i in range(0, xs.shape[0], chunk):
         cx, cy, ct = xs[i : i + chunk], ys[i : i + chunk], t[i : i + chunk]
         if ct[-1] > t_max:
             n = int(np.searchsorted(ct, t_max, side="right")) + 1
             cx, cy, ct = cx[:n], cy[:n], ct[:n]
         yield planner.emit_path(cy, cx, ct, phase=phase)
-        if planner._stopped():
+        if planner.stopped():
             return
