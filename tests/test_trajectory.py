@@ -9,6 +9,7 @@ import pickle
 
 import numpy as np
 import pytest
+import shapely
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString
@@ -46,9 +47,12 @@ def check_trackable(res, vehicle: Vehicle, free_geometry) -> None:
     assert np.max(chord / dt) <= vehicle.speed_mps + TOL
     # the plan starts and (having reached its target) ends at rest
     assert v[0] == 0.0
-    # braking envelope: the straight stopping segment along the velocity stays free
+    # braking envelope: the straight stopping segment along the velocity stays free (from
+    # every sample in the free region: an approach leg from a start inside the margins
+    # begins outside it, at rest)
     grown = free_geometry.buffer(1e-6)
-    for i in np.flatnonzero(v > 1e-9):
+    inside = shapely.contains_xy(grown, res.east_m, res.north_m)
+    for i in np.flatnonzero((v > 1e-9) & inside):
         d = stopping_distance_m(
             v[i], vehicle.max_accel_mps2, vehicle.max_jerk_mps3, vehicle.brake_delay_s
         )
@@ -108,7 +112,12 @@ def test_multicopter_plans_are_trackable_over_random_areas(
                             techniques=techniques, c=1.0)  # fmt: skip
         stop = StopCondition(0.5, max_time_s=400.0)
         planner = make_planner(env, vehicle, Sensor(2.0), cfg, stop)
-        twin = make_planner(env, unicycle_twin(vehicle), Sensor(2.0), cfg, stop)
+        # the unicycle twin flies the multicopter's transit line (steps of v^2/a)
+        step = max(speed * cfg.dt_s, speed * speed / accel)
+        extra = {"transit_step_m": step} if transit and step > speed * cfg.dt_s else {}
+        twin_cfg = PlannerConfig(system=system, index=1, seed=seed, transit=transit,
+                                 techniques=techniques, c=1.0, extra=extra)  # fmt: skip
+        twin = make_planner(env, unicycle_twin(vehicle), Sensor(2.0), twin_cfg, stop)
     except InvalidInputError:
         assume(False)
         return
@@ -134,7 +143,8 @@ def assert_same_path(res, ref) -> None:
         assert 0 < i < len(res.t_s) - 1, f"sample {i} is not on the unicycle path"
         assert res.north_m[i] == pytest.approx(0.5 * (res.north_m[i - 1] + res.north_m[i + 1]))
         assert res.east_m[i] == pytest.approx(0.5 * (res.east_m[i - 1] + res.east_m[i + 1]))
-    assert j >= len(rn) - 1 or res.t_s[-1] >= 399.0  # all of it, unless the time limit cut
+    # all of it, unless the trajectory's own time limit (400 s) cut it
+    assert j >= len(rn) - 1 or res.t_s[-1] + np.diff(res.t_s).max() >= 400.0
 
 
 @pytest.mark.parametrize("name", ["boustrophedon", "random", "levy"])
