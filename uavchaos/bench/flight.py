@@ -45,6 +45,8 @@ FIELDS: dict[str, tuple[float, str]] = {
 }
 #: the airframe of the unseen model in the issue: 4 m/s^2; PX4 defaults for the rest
 AIRFRAME_ACCEL_MPS2 = 4.0
+#: the issue's goal: (field, speed) where the best chaotic planner is compared with 1.5 x sweep
+GOAL = ("field-500m", 10.0)
 RATE_HZ = 20.0
 PHYSICS_HZ = 50.0
 TELEMETRY_HZ = 10.0
@@ -345,9 +347,10 @@ def report(results: dict[str, FlightRun], seeds: int, fields: Sequence[str],
     rows = []
     worst_exc = 0.0
     goal_lines = []
+    goal = ""
     for f in fields:
         for v in speeds:
-            sweep_flown = None
+            sweep_flown = sweep_ideal = None
             best: tuple[float, str, float] | None = None
             rw_pe = math.nan
             for name in planners:
@@ -371,18 +374,34 @@ def report(results: dict[str, FlightRun], seeds: int, fields: Sequence[str],
                     f"{np.median([r.lyap for r in runs]):.3f}",
                 ])  # fmt: skip
                 if name == "boustrophedon sweep":
-                    sweep_flown = flown[0]
+                    sweep_flown, sweep_ideal = flown[0], ideal[0]
                 elif name == "random walk":
                     rw_pe = max(pe[0], pe[1])
                 elif best is None or flown[0] < best[0]:
-                    best = (flown[0], name, max(pe[0], pe[1]))
+                    best = (flown[0], name, max(pe[0], pe[1]), ideal[0])
             if sweep_flown and best is not None:
                 goal_lines.append(
                     f"- {f} at {v:g} m/s: best chaotic planner **{best[1]}**, flown "
                     f"{best[0]:,.0f} s = **{best[0] / sweep_flown:.2f} x** the sweep's "
-                    f"{sweep_flown:,.0f} s; its better generic observer misses by "
-                    f"{best[2]:.1f} m (random walk: {rw_pe:.1f} m)"
+                    f"{sweep_flown:,.0f} s (its unicycle ideal: {best[3] / sweep_flown:.2f} x); "
+                    f"its better generic observer misses by {best[2]:.1f} m (random walk: "
+                    f"{rw_pe:.1f} m)"
                 )
+                if (f, v) == GOAL:
+                    met = best[0] <= 1.5 * sweep_flown and best[2] >= rw_pe
+                    goal = (
+                        f"**Goal** (issue: at {v:g} m/s on {f} the best chaotic planner within "
+                        "1.5 x the sweep's flown time, prediction errors at or above the random "
+                        f"walk's): **{'met' if met else 'not met'}**: "
+                        f"{best[0] / sweep_flown:.2f} x "
+                        f"with {best[2]:.1f} m against {rw_pe:.1f} m. It splits into the "
+                        f"planner's unicycle ideal, {best[3] / sweep_flown:.2f} x the sweep's "
+                        f"flown time (its coverage efficiency at this sensor scale), times what "
+                        f"the dynamics cost it, {best[0] / best[3]:.2f} x (its transit legs end "
+                        "in sharp turns at every goal, which the vehicle must brake for; the "
+                        "sweep's lane ends cost it "
+                        f"{sweep_flown / sweep_ideal:.2f} x)."
+                    )
     cmd = (
         f"uavchaos bench flight --seeds {seeds} --fields {','.join(fields)} "
         f"--speeds {','.join(f'{v:g}' for v in speeds)}"
@@ -407,6 +426,7 @@ def report(results: dict[str, FlightRun], seeds: int, fields: Sequence[str],
         + ", ".join(f"{k} (sensor {r:g} m, {m} coverage)" for k, (r, m) in FIELDS.items())
         + ".\n\n"
         f"Worst excursion over every run: **{worst_exc:.3f} m**.\n\n"
+        + (goal + "\n\n" if goal else "")
         + "\n".join(goal_lines)
         + "\n\n"
         + md_table(header, rows)
