@@ -20,6 +20,7 @@ from pymavlink.dialects.v20 import common as M
 from sitl_mock import ARDUPILOT, PROFILES, PX4, Flavour, MockAutopilot, MockConfig
 from sitl_mock.profiles import EXTERNAL, HOLD, LAND, MISSION, RTL, TAKEOFF
 from uavchaos.mavlink import modes as streamer
+from uavchaos.mavlink.profiles import PX4_MODES, profile_of
 
 ROOT = Path(__file__).resolve().parents[1]
 PX4_NAMES = PX4.modes.names()
@@ -125,7 +126,7 @@ def test_heartbeats_decode_with_pymavlink(flavour: str) -> None:
 )
 def test_mock_and_streamer_agree(prof, flavour) -> None:
     mine = prof.modes.numbers
-    theirs = {n: streamer.encode_mode(flavour, n) for n in streamer.mode_names(flavour)}
+    theirs = {n: streamer.encode_mode(flavour, n) for n in profile_of(flavour).modes.names()}
     assert set(mine) <= set(theirs), "modes the mock flies that the streamer cannot name"
     for name, number in mine.items():
         assert theirs[name] == number, name
@@ -149,7 +150,7 @@ def test_mock_and_streamer_agree(prof, flavour) -> None:
 
 def test_px4_do_set_mode_params_agree() -> None:
     for name in PX4_NAMES:
-        main, sub = streamer.px4_main_sub(name)
+        main, sub = PX4_MODES.main_sub(name)
         assert PX4.modes.from_do_set_mode(main, sub) == name
 
 

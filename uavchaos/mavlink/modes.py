@@ -12,7 +12,7 @@ tables (``sitl_mock.profiles``); tests/test_mock_modes.py checks both against py
 
 from __future__ import annotations
 
-from uavchaos.mavlink.profiles import PROFILES, PX4_MODES, Flavour, profile_for_autopilot
+from uavchaos.mavlink.profiles import PROFILES, Flavour, profile_for_autopilot
 
 __all__ = [
     "EXTERNAL_MODE",
@@ -25,8 +25,6 @@ __all__ = [
     "decode_mode",
     "encode_mode",
     "flavour_of_autopilot",
-    "mode_names",
-    "px4_main_sub",
 ]
 
 # The mode an external controller flies in, per flavour (and hold, land, ...).
@@ -38,18 +36,9 @@ RTL_MODE = {f: p.rtl_mode for f, p in PROFILES.items()}
 TAKEOFF_MODE = {f: p.takeoff.mode for f, p in PROFILES.items()}
 
 
-def mode_names(flavour: Flavour) -> list[str]:
-    return PROFILES[flavour].modes.names()
-
-
 def encode_mode(flavour: Flavour, name: str) -> int:
     """``custom_mode`` for a mode name; raises ``KeyError`` for an unknown name."""
     return PROFILES[flavour].modes.encode(name)
-
-
-def px4_main_sub(name: str) -> tuple[int, int]:
-    """(main, sub) of a PX4 mode name, as carried in DO_SET_MODE param2/param3."""
-    return PX4_MODES.main_sub(name)
 
 
 def decode_mode(flavour: Flavour, custom_mode: int) -> str:

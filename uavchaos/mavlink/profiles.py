@@ -166,7 +166,7 @@ class AutopilotProfile:
         return self.rtl_mode, self.land_mode
 
 
-#: PX4's mode table (module level: :func:`uavchaos.mavlink.modes.px4_main_sub` uses it)
+#: PX4's mode table (module level: DO_SET_MODE's (main, sub) come from it)
 PX4_MODES = Px4Modes(
     [
         "MANUAL",

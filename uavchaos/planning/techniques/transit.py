@@ -18,7 +18,7 @@ on are removed, the crossing point is pushed back into the free region by ``fo =
 (eq. 5.2), the line is rebuilt from the pushed point to the goal and one *hit* is
 counted. After ``th`` hits the zone is given up (the caller tries the next one).
 
-Flyability (ours, issue 3): the thesis' corrected line can move faster than ``v`` (each
+Flyability (ours, docs/hybrid.md): the thesis' corrected line can move faster than ``v`` (each
 step is ``v dt`` plus the correction). We keep its shape and re-time it: every segment
 takes ``length / v``, so the speed is exactly ``v``; zero-length segments are dropped.
 The path starts at the robot's current position (that point is not repeated) and every
