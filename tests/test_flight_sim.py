@@ -31,13 +31,19 @@ def _field() -> Environment:
     return Environment(box(0, 0, 60, 60), obstacles, (5.0, 5.0), name="60m-3obs")
 
 
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
 @pytest.mark.parametrize("speed", [5.0, 10.0, 15.0])
-def test_multicopter_plan_flown_by_the_px4_cascade_stays_inside(speed):
+def test_multicopter_plan_flown_by_the_cascade_stays_inside(speed, flavour):
+    """PX4's offboard cascade, and ArduPilot's PSC gains with its square-root position
+    controller (braking at WPNAV_ACCEL 2.5 m/s^2), planned with ArduPilot's limits there."""
     env = _field()
     sensor = Sensor(2.0)
-    vehicle = Vehicle(speed_mps=speed, model="multicopter")
+    accel, jerk = (3.0, 4.0) if flavour == "px4" else (2.5, 5.0)  # MPC_* / WPNAV, PSC_JERK
+    vehicle = Vehicle(speed_mps=speed, model="multicopter", max_accel_mps2=accel,
+                      max_jerk_mps3=jerk)  # fmt: skip
     p = make_planner(env, vehicle, sensor, PlannerConfig(seed=3), StopCondition(None, 240.0))
-    flown = simulate_flight(_samples(p), env, sensor, max_time_s=240.0, target=1.01)
+    flown = simulate_flight(_samples(p), env, sensor, accel_mps2=accel, jerk_mps3=jerk,
+                            flavour=flavour, max_time_s=240.0, target=1.01)  # fmt: skip
     assert flown.t_s[-1] > 200.0
     assert flown.max_excursion_m <= EXCURSION_MAX_M
     assert flown.fence_events == 0
