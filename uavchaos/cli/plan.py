@@ -55,6 +55,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     for model in VALUE_MODELS:
         for name in model.model_fields:
             _add_flag(groups[model.section], model, name)
+    fleet = p.add_argument_group("fleet (Partition strategy, docs/fleet.md)")
+    fleet.add_argument(
+        "--vehicles",
+        type=int,
+        metavar="N",
+        help="N identical vehicles (1-64) from the vehicle/sensor flags: vehicle 0 at the "
+        "start, the others spread along the free region's inset boundary",
+    )
+    fleet.add_argument(
+        "--fleet",
+        type=Path,
+        metavar="FLEET.json",
+        help='JSON list of vehicles, e.g. [{"speed_mps": 2, "start_ne": [5, 5], '
+        '"sensing_range_m": 1}]; unset fields: the flags\' values',
+    )
     out = p.add_argument_group("output")
     out.add_argument("--out", type=Path, help="samples file: .ndjson or .csv")
     out.add_argument("--plot", type=Path, help="PNG of path, obstacles and covered cells")
@@ -287,6 +302,8 @@ def _open_writer(path: Path, dynamic: bool = False):
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
+    if args.vehicles is not None or args.fleet is not None:
+        return run_fleet(args)
     if args.out is not None:
         _open_writer(args.out)[0].close()  # fail fast on a bad path before planning
     planner = build_planner(args)
@@ -384,4 +401,197 @@ def run(args: argparse.Namespace) -> int:
             print(f"samples: {args.out}")
         if args.plot:
             print(f"plot: {args.plot}")
+    return 0
+
+
+# ------------------------------------------------------------------ fleet (issue 12)
+def build_fleet(args: argparse.Namespace):
+    """The FleetPlanner of ``--vehicles N`` / ``--fleet FILE`` (Partition strategy).
+
+    ``--vehicles N``: N copies of the flags' vehicle and sensor; vehicle 0 starts at the
+    start (preset's or ``--start``), the others evenly spaced along the free region's
+    outer boundary inset by max(boundary offset, 1.5 partition cells)
+    (:func:`~uavchaos.planning.fleet.spread_starts_ne`). ``--fleet``: one object per
+    vehicle (:func:`~uavchaos.planning.fleet.specs.vehicle_specs`), unset keys from the
+    flags, a missing ``start_ne`` from the same spread."""
+    from uavchaos.planning.fleet import (
+        MAX_VEHICLES,
+        FleetPlanner,
+        VehicleSpec,
+        default_partition_cell_m,
+        spread_starts_ne,
+    )
+    from uavchaos.planning.fleet.specs import vehicle_specs
+
+    if args.vehicles is not None and args.fleet is not None:
+        raise CLIError("give either --vehicles N or --fleet FILE, not both")
+    if args.plot:
+        raise CLIError("--plot is not available with a fleet yet")
+    env = build_environment(args)
+    vehicle, sensor, config, stop = value_types(args)
+    if args.vehicles is not None:
+        flag = "--vehicles"
+        if not 1 <= args.vehicles <= MAX_VEHICLES:
+            raise InvalidInputError(flag, f"must be 1 to {MAX_VEHICLES}, got {args.vehicles}")
+        items: list[Any] = [{}] * args.vehicles
+    else:
+        flag = "--fleet"
+        items = load_json(args.fleet, flag)
+    try:
+        count = len(items) if isinstance(items, list) else 0
+        starts = None
+        if count and not all(isinstance(i, dict) and "start_ne" in i for i in items):
+            cell_m = default_partition_cell_m(env, [sensor])
+            margin_m = max(config.boundary_offset_m, 1.5 * cell_m)
+            starts = spread_starts_ne(env, min(count, MAX_VEHICLES), margin_m)
+        specs = vehicle_specs(items, vehicle, sensor, starts)
+        return FleetPlanner(
+            env, [VehicleSpec(s.vehicle, s.sensor, s.start_ne) for s in specs], config, stop
+        )
+    except InvalidInputError as exc:
+        raise InvalidInputError(f"{flag} {exc.field}", exc.reason) from None
+
+
+def _open_fleet_writer(path: Path, dynamic: bool):
+    """Like _open_writer, with an integer ``vehicle`` column after ``t_s``."""
+    fh, _ = _open_writer(path, dynamic)
+    names = ("north_m", "east_m", "down_m") + (DYNAMIC_COLUMNS if dynamic else ())
+    if path.suffix.lower() == ".csv":
+        fh.seek(0)
+        fh.truncate()
+        fh.write(",".join(("t_s", "vehicle", *names)) + "\n")
+        fmt = "{:.4f},{:d}," + ",".join("{:.4f}" for _ in names) + "\n"
+    else:
+        fmt = (
+            '{{"t_s": {:.4f}, "vehicle": {:d}, '
+            + ", ".join(f'"{k}": {{:.4f}}' for k in names)
+            + "}}\n"
+        )
+    return fh, fmt
+
+
+def run_fleet(args: argparse.Namespace) -> int:
+    """``uavchaos plan --vehicles N | --fleet FILE``: the merged samples with a ``vehicle``
+    field, the combined coverage and the same figures per vehicle."""
+    import numpy as np
+
+    if args.out is not None:
+        _open_writer(args.out)[0].close()  # fail fast on a bad path before planning
+    fleet = build_fleet(args)
+    if fleet.stop.endless:
+        raise CLIError("an endless plan needs --max-time or a --target")
+    fh, fmt = _open_fleet_writer(args.out, fleet.dynamic) if args.out else (None, "")
+    bar = None
+    if not args.quiet:
+        from tqdm import tqdm
+
+        bar = tqdm(
+            total=100.0,
+            unit="%",
+            desc=f"{fleet.config.system} x{fleet.size} coverage",
+            file=sys.stderr,
+            bar_format="{desc}: {percentage:3.0f}%|{bar}| {postfix}",
+            disable=None,
+        )
+    n_samples = 0
+    length_m = [0.0] * fleet.size
+    last: list[tuple[float, float] | None] = [None] * fleet.size
+    t_end_s, coverage = 0.0, 0.0
+    try:
+        for block in fleet.blocks():
+            n_samples += len(block)
+            if not len(block):
+                continue
+            t_end_s, coverage = float(block.t_s[-1]), float(block.coverage[-1])
+            if fh is not None:
+                dyn = [getattr(block, k) for k in DYNAMIC_COLUMNS] if fleet.dynamic else []
+                cols = np.column_stack([block.north_m, block.east_m, block.down_m, *dyn])
+                fh.write(
+                    "".join(
+                        fmt.format(t, v, *row)
+                        for t, v, row in zip(
+                            block.t_s.tolist(),
+                            block.vehicle.tolist(),
+                            cols.tolist(),
+                            strict=True,
+                        )
+                    )
+                )
+            for k in np.unique(block.vehicle).tolist():
+                mine = block.vehicle == k
+                n, e = block.north_m[mine], block.east_m[mine]
+                prev = last[k]
+                if prev is not None:
+                    length_m[k] += math.hypot(n[0] - prev[0], e[0] - prev[1])
+                length_m[k] += float(np.hypot(np.diff(n), np.diff(e)).sum())
+                last[k] = (float(n[-1]), float(e[-1]))
+            if bar is not None:
+                bar.n = 100.0 * coverage
+                bar.set_postfix_str(f"t={t_end_s:,.0f} s", refresh=True)
+    finally:
+        if fh is not None:
+            fh.close()
+        if bar is not None:
+            bar.close()
+
+    def _r(v: float | None) -> float | None:
+        return None if v is None else round(v, 3)
+
+    t90 = fleet.times_to_target.get(0.9)
+    per_vehicle = []
+    for k, (spec, lane_times) in enumerate(
+        zip(fleet.vehicles, fleet.vehicle_times_to_target, strict=True)
+    ):
+        per_vehicle.append(
+            {
+                "vehicle": k,
+                "start_ne": list(spec.start_ne),
+                "speed_mps": spec.vehicle.speed_mps,
+                "sensing_range_m": spec.sensor.range_m,
+                "share": round(fleet.shares[k], 6),
+                "part_area_m2": round(fleet.partition.areas_m2[k], 3),
+                "seed": fleet.planners[k].config.seed,
+                "samples": fleet.vehicle_samples[k],
+                "coverage": round(fleet.part_coverage[k], 6),
+                "time_to_90_s": _r(lane_times.get(0.9)),
+                "times_to_target_s": {f"{t:g}": round(v, 3) for t, v in sorted(lane_times.items())},
+                "path_length_m": round(length_m[k], 3),
+            }
+        )
+    summary = {
+        "system": fleet.config.system,
+        "environment": fleet.env.name,
+        "strategy": "partition",
+        "fleet_size": fleet.size,
+        "samples": n_samples,
+        "vehicle_model": fleet.vehicles[0].vehicle.model,
+        "t_end_s": round(t_end_s, 3),
+        "coverage": round(coverage, 6),
+        "time_to_90_s": _r(t90),
+        "times_to_target_s": {
+            f"{k:g}": round(v, 3) for k, v in sorted(fleet.times_to_target.items())
+        },
+        "path_length_m": round(sum(length_m), 3),
+        "seed": fleet.config.seed,
+        "partition_converged": fleet.partition.partition.converged,
+        "vehicles": per_vehicle,
+    }
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        t90_txt = "not reached" if t90 is None else f"{t90:,.1f} s"
+        print(
+            f"{summary['system']} x{fleet.size} on {summary['environment']}: time to 90 % = "
+            f"{t90_txt}; coverage {100 * coverage:.1f} % at t = {t_end_s:,.1f} s; "
+            f"{n_samples} samples"
+        )
+        for v in per_vehicle:
+            vt = v["time_to_90_s"]
+            print(
+                f"  vehicle {v['vehicle']}: part {v['part_area_m2']:,.0f} m2, coverage "
+                f"{100 * v['coverage']:.1f} %, time to 90 % = "
+                f"{'not reached' if vt is None else f'{vt:,.1f} s'}, {v['samples']} samples"
+            )
+        if args.out:
+            print(f"samples: {args.out}")
     return 0

@@ -1,0 +1,417 @@
+"""The fleet planner, Partition strategy (issue 12, step 2).
+
+:class:`FleetPlanner` splits the free region among the vehicles with
+:func:`~uavchaos.planning.fleet.partition.partition_environment` (shares = speed x swath,
+normalised), runs one single-vehicle :class:`~uavchaos.planning.planner.Planner` per part
+and merges their lazy block streams into one stream of :class:`FleetBlock` in time order.
+A combined :class:`~uavchaos.planning.coverage.CoverageGrid` over the whole environment
+is updated from every vehicle's samples; the stop condition applies to it.
+
+Laziness: each vehicle holds at most the blocks not yet merged (one or two of
+``block_steps`` samples); nothing else is kept. The merge emits every buffered sample up to
+the *horizon*, the earliest "latest known time" over the vehicles still flying, so a
+vehicle's samples never come out after a later sample of another vehicle.
+
+The vehicles' own planners fly as patrols of their part (re-armed at the fleet's target
+or ``rearm_coverage``), bounded by the fleet's ``max_time_s``: a vehicle that has covered
+its part keeps surveilling it until the fleet stops.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from shapely.geometry import LineString, Point, Polygon
+
+from uavchaos.errors import InvalidInputError
+from uavchaos.planning.baselines import swath_m
+from uavchaos.planning.coverage import CoverageGrid, time_to
+from uavchaos.planning.environment import Environment
+from uavchaos.planning.fleet.darp import MAX_VEHICLES
+from uavchaos.planning.fleet.partition import EnvironmentPartition, partition_environment
+from uavchaos.planning.planner import Planner, PlannerConfig, make_planner
+from uavchaos.planning.types import SampleBlock, Sensor, StopCondition, Vehicle
+
+__all__ = [
+    "FleetBlock",
+    "FleetPlanner",
+    "VehicleSpec",
+    "default_partition_cell_m",
+    "spread_starts_ne",
+    "vehicle_seed",
+]
+
+_DYNAMIC = ("vn_mps", "ve_mps", "an_mps2", "ae_mps2")
+#: the partition grid aims at no more than about this many cells (DARP's cost, docs/fleet.md)
+_PARTITION_CELLS = 2500
+
+
+@dataclass(frozen=True)
+class VehicleSpec:
+    """One vehicle of a fleet: its platform, its sensor and its start (north_m, east_m)."""
+
+    vehicle: Vehicle
+    sensor: Sensor
+    start_ne: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class FleetBlock:
+    """Samples of several vehicles in time order (ties: lower vehicle index first).
+
+    ``vehicle`` is the vehicle index of each sample, ``coverage`` the combined fraction of
+    the whole environment after it, ``part_coverage`` the fraction of that vehicle's own
+    part after it. Multicopter fleets also carry the dynamics columns.
+    """
+
+    t_s: np.ndarray
+    north_m: np.ndarray
+    east_m: np.ndarray
+    down_m: np.ndarray
+    vehicle: np.ndarray
+    coverage: np.ndarray
+    part_coverage: np.ndarray
+    vn_mps: np.ndarray | None = None
+    ve_mps: np.ndarray | None = None
+    an_mps2: np.ndarray | None = None
+    ae_mps2: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return int(self.t_s.shape[0])
+
+    @property
+    def has_dynamics(self) -> bool:
+        return self.vn_mps is not None
+
+    def head(self, n: int) -> FleetBlock:
+        """The first ``n`` samples."""
+        return FleetBlock(
+            **{
+                f.name: (None if getattr(self, f.name) is None else getattr(self, f.name)[:n])
+                for f in dataclasses.fields(self)
+            }
+        )
+
+
+def vehicle_seed(seed: int | None, k: int) -> int:
+    """Vehicle ``k``'s planner seed from the fleet's ``seed`` (None counts as 0):
+    deterministic, distinct per vehicle (numpy's SeedSequence, stable across versions)."""
+    base = 0 if seed is None else int(seed)
+    state = np.random.SeedSequence(entropy=base, spawn_key=(k,)).generate_state(2, np.uint32)
+    return int((int(state[0]) << 31) | (int(state[1]) >> 1))  # < 2**63
+
+
+def default_partition_cell_m(env: Environment, sensors: Sequence[Sensor]) -> float:
+    """The partition grid's cell: the finest sensor cell, coarsened so the area's bounds
+    hold at most about 2500 cells (DARP's cost grows fast with cells and vehicles)."""
+    minx, miny, maxx, maxy = env.area.bounds
+    finest = min(s.cell_size_m for s in sensors)
+    return max(finest, math.sqrt((maxx - minx) * (maxy - miny) / _PARTITION_CELLS))
+
+
+def spread_starts_ne(env: Environment, count: int, margin_m: float) -> list[tuple[float, float]]:
+    """Starts for ``count`` identical vehicles: vehicle 0 at ``env.start_ne``; the others
+    evenly spaced by arc length along the free region's outer boundary inset by
+    ``margin_m``, from the point of that ring nearest the start. Every start is free."""
+    if not 1 <= count <= MAX_VEHICLES:
+        raise InvalidInputError("vehicles", f"must be 1 to {MAX_VEHICLES}, got {count}")
+    starts = [env.start_ne]
+    if count == 1:
+        return starts
+    inset = env.free_geometry.buffer(-float(margin_m))
+    polys = [g for g in getattr(inset, "geoms", [inset]) if isinstance(g, Polygon)]
+    polys = [p for p in polys if not p.is_empty]
+    if not polys:
+        raise InvalidInputError(
+            "vehicles", f"the free region has no room {margin_m:g} m from its boundary"
+        )
+    ring = LineString(max(polys, key=lambda p: p.area).exterior.coords)
+    s0 = ring.project(Point(env.start_ne[1], env.start_ne[0]))
+    for k in range(1, count):
+        p = ring.interpolate((s0 + k * ring.length / count) % ring.length)
+        starts.append((float(p.y), float(p.x)))
+    return starts
+
+
+class _Lane:
+    """One vehicle's planner, its unmerged samples and its part's coverage grid."""
+
+    def __init__(self, k: int, planner: Planner, part_grid: CoverageGrid) -> None:
+        self.k = k
+        self.planner = planner
+        self.blocks = planner.blocks()
+        self.part_grid = part_grid
+        self.pending: list[SampleBlock] = []
+        self.finished = False
+        self.samples = 0
+        self.last_ne: tuple[float, float] | None = None
+        self.times_to_target: dict[float, float] = {}
+
+    @property
+    def known_until_s(self) -> float:
+        return math.inf if self.finished else float(self.pending[-1].t_s[-1])
+
+    def fill(self) -> None:
+        """Pull blocks until one with samples is buffered (or the planner ends)."""
+        while not self.finished and not self.pending:
+            block = next(self.blocks, None)
+            if block is None:
+                self.finished = True
+            elif len(block):
+                self.pending.append(block)
+
+    def take(self, horizon_s: float) -> list[SampleBlock]:
+        """The buffered samples with t_s <= horizon_s (removed from the buffer)."""
+        out: list[SampleBlock] = []
+        while self.pending:
+            block = self.pending[0]
+            n = int(np.searchsorted(block.t_s, horizon_s, side="right"))
+            if n == len(block):
+                out.append(self.pending.pop(0))
+                continue
+            if n:
+                out.append(_slice(block, 0, n))
+                self.pending[0] = _slice(block, n, len(block))
+            break
+        return out
+
+
+def _slice(block: SampleBlock, a: int, b: int) -> SampleBlock:
+    cols = {
+        f.name: getattr(block, f.name)[a:b]
+        for f in dataclasses.fields(block)
+        if isinstance(getattr(block, f.name), np.ndarray)
+    }
+    return dataclasses.replace(block, **cols)
+
+
+class FleetPlanner:
+    """The Partition strategy: N vehicles, N parts, one merged lazy stream.
+
+    ``vehicles``: 1 to 64 :class:`VehicleSpec`; every vehicle may differ in speed, sensor
+    and start, but all share one vehicle ``model``. ``config`` is every vehicle's planner
+    configuration; vehicle ``k`` flies ``seed = vehicle_seed(config.seed, k)``.
+    ``coverage_sensor`` is the combined grid's sensor (default: vehicle 0's).
+    ``partition_cell_m`` the partition grid's cell (default
+    :func:`default_partition_cell_m`); ``darp_options`` go to DARP (``seed`` defaults to
+    the config's seed). Input errors name ``vehicles[k].<field>``.
+    """
+
+    def __init__(
+        self,
+        env: Environment,
+        vehicles: Sequence[VehicleSpec],
+        config: PlannerConfig | None = None,
+        stop: StopCondition | None = None,
+        *,
+        coverage_sensor: Sensor | None = None,
+        partition_cell_m: float | None = None,
+        **darp_options: object,
+    ) -> None:
+        specs = list(vehicles)
+        if not 1 <= len(specs) <= MAX_VEHICLES:
+            raise InvalidInputError("vehicles", f"must be 1 to {MAX_VEHICLES}, got {len(specs)}")
+        for k, s in enumerate(specs):
+            if not isinstance(s, VehicleSpec):
+                raise InvalidInputError(f"vehicles[{k}]", "must be a VehicleSpec")
+            if not isinstance(s.vehicle, Vehicle):
+                raise InvalidInputError(f"vehicles[{k}].vehicle", "must be a Vehicle")
+            if not isinstance(s.sensor, Sensor):
+                raise InvalidInputError(f"vehicles[{k}].sensor", "must be a Sensor")
+            if s.vehicle.model != specs[0].vehicle.model:
+                raise InvalidInputError(
+                    f"vehicles[{k}].model",
+                    f"{s.vehicle.model!r}: every vehicle of a fleet has vehicles[0]'s model "
+                    f"({specs[0].vehicle.model!r})",
+                )
+        self.env = env
+        self.vehicles = tuple(specs)
+        self.config = config or PlannerConfig()
+        self.stop = stop or StopCondition()
+        self.dynamic = specs[0].vehicle.dynamic
+        rates = [s.vehicle.speed_mps * swath_m(s.sensor) for s in specs]
+        self.shares = tuple(r / sum(rates) for r in rates)
+        self.partition_cell_m = (
+            default_partition_cell_m(env, [s.sensor for s in specs])
+            if partition_cell_m is None
+            else partition_cell_m
+        )
+        darp_options.setdefault("seed", self.config.seed)
+        self.partition: EnvironmentPartition = partition_environment(
+            env,
+            [s.start_ne for s in specs],
+            self.shares,
+            self.partition_cell_m,
+            **darp_options,  # type: ignore[arg-type]
+        )
+        self.grid = CoverageGrid(env, coverage_sensor or specs[0].sensor)
+        lane_stop = StopCondition(
+            max_time_s=self.stop.max_time_s,
+            patrol=True,
+            rearm_coverage=(
+                self.stop.rearm_coverage
+                if self.stop.patrol or self.stop.target_coverage is None
+                else self.stop.target_coverage
+            ),
+            targets=self.stop.targets,
+        )
+        self.lanes: list[_Lane] = []
+        for k, s in enumerate(specs):
+            part_env = self.partition.vehicle_environment(k)
+            cfg = dataclasses.replace(self.config, seed=vehicle_seed(self.config.seed, k))
+            planner = make_planner(part_env, s.vehicle, s.sensor, cfg, lane_stop)
+            self.lanes.append(_Lane(k, planner, CoverageGrid(part_env, s.sensor)))
+        self.times_to_target: dict[float, float] = {}
+        self.lap = 0
+        self.lap_times_s: list[float] = []
+        self.t_s = 0.0
+        self.samples_emitted = 0
+        self._started = False
+        self._done = False
+
+    # -- state -----------------------------------------------------------------------
+    @property
+    def size(self) -> int:
+        return len(self.lanes)
+
+    @property
+    def coverage_fraction(self) -> float:
+        """Combined coverage of the whole environment (current lap)."""
+        return self.grid.fraction
+
+    @property
+    def part_coverage(self) -> tuple[float, ...]:
+        """Each vehicle's coverage of its own part (current lap)."""
+        return tuple(lane.part_grid.fraction for lane in self.lanes)
+
+    @property
+    def vehicle_times_to_target(self) -> tuple[dict[float, float], ...]:
+        """Each vehicle's first times to the targets on its own part (first lap)."""
+        return tuple(dict(lane.times_to_target) for lane in self.lanes)
+
+    @property
+    def vehicle_samples(self) -> tuple[int, ...]:
+        return tuple(lane.samples for lane in self.lanes)
+
+    @property
+    def planners(self) -> tuple[Planner, ...]:
+        return tuple(lane.planner for lane in self.lanes)
+
+    @property
+    def done(self) -> bool:
+        return self._done
+
+    def _target_count(self) -> int:
+        total = self.grid.free_total
+        if self.stop.patrol:
+            frac = self.stop.rearm_coverage
+        elif self.stop.target_coverage is not None:
+            frac = self.stop.target_coverage
+        else:
+            return total + 1
+        return max(1, math.ceil(frac * total - 1e-9))
+
+    def _targets(self) -> tuple[float, ...]:
+        tc = self.stop.target_coverage
+        return self.stop.targets + ((tc,) if tc else ())
+
+    # -- generation ------------------------------------------------------------------
+    def blocks(self) -> Iterator[FleetBlock]:
+        """Lazily yield the merged samples until the stop condition holds on the combined
+        coverage (target or ``max_time_s``; a patrol without a time limit never ends)."""
+        if self._started:
+            raise RuntimeError("a FleetPlanner generates once; make a new one to replan")
+        self._started = True
+        t_max = math.inf if self.stop.max_time_s is None else float(self.stop.max_time_s)
+        target_count = self._target_count()
+        while True:
+            for lane in self.lanes:
+                lane.fill()
+            horizon = min(lane.known_until_s for lane in self.lanes)
+            parts = [(lane, b) for lane in self.lanes for b in lane.take(horizon)]
+            if not parts:
+                break
+            block, stop_here = self._merge(parts, t_max, target_count)
+            if len(block):
+                self.samples_emitted += len(block)
+                self.t_s = float(block.t_s[-1])
+                yield block
+            if stop_here or all(lane.finished and not lane.pending for lane in self.lanes):
+                break
+        self._done = True
+
+    def _merge(
+        self, parts: list[tuple[_Lane, SampleBlock]], t_max: float, target_count: int
+    ) -> tuple[FleetBlock, bool]:
+        """Combine the taken blocks into one time-ordered FleetBlock, update the grids and
+        cut it where the stop condition first holds."""
+        t = np.concatenate([b.t_s for _, b in parts])
+        veh = np.concatenate([np.full(len(b), lane.k, np.int64) for lane, b in parts])
+        order = np.lexsort((veh, t))
+        gained = np.empty(len(t))
+        part_cov = np.empty(len(t))
+        pos = 0
+        grid = self.grid
+        for lane, b in parts:
+            n = len(b)
+            before = grid.covered_count
+            cov = grid.add_path(b.north_m, b.east_m, prev_ne=lane.last_ne)
+            counts = np.rint(cov * grid.free_total)
+            gained[pos : pos + n] = np.diff(np.concatenate(([before], counts)))
+            part_cov[pos : pos + n] = lane.part_grid.add_path(
+                b.north_m, b.east_m, prev_ne=lane.last_ne
+            )
+            lane.last_ne = (float(b.north_m[-1]), float(b.east_m[-1]))
+            pos += n
+        start_count = grid.covered_count - int(gained.sum())
+        counts_sorted = start_count + np.cumsum(gained[order])
+        cov_sorted = counts_sorted / grid.free_total
+        t_sorted = t[order]
+        n_keep = len(t_sorted)
+        stop_here = False
+        over = np.flatnonzero(t_sorted > t_max + 1e-9)
+        if over.size:
+            n_keep, stop_here = int(over[0]), True
+        if not self.stop.patrol:
+            hit = np.flatnonzero(counts_sorted[:n_keep] >= target_count)
+            if hit.size:
+                n_keep, stop_here = int(hit[0]) + 1, True
+        if self.lap == 0:
+            for target in self._targets():
+                if target not in self.times_to_target:
+                    tt = time_to(t_sorted[:n_keep], cov_sorted[:n_keep], target)
+                    if tt is not None:
+                        self.times_to_target[target] = tt
+        cols: dict[str, np.ndarray | None] = {}
+        for name in ("north_m", "east_m", "down_m", *(_DYNAMIC if self.dynamic else ())):
+            cols[name] = np.concatenate([getattr(b, name) for _, b in parts])[order][:n_keep]
+        kept = order[:n_keep]
+        for lane in self.lanes:
+            mine = kept[veh[kept] == lane.k]
+            lane.samples += len(mine)
+            if self.lap == 0 and len(mine):
+                tk, ck = t[mine], part_cov[mine]
+                for target in self._targets():
+                    if target not in lane.times_to_target:
+                        tt = time_to(tk, ck, target)
+                        if tt is not None:
+                            lane.times_to_target[target] = tt
+        block = FleetBlock(
+            t_s=t_sorted[:n_keep],
+            vehicle=veh[kept],
+            coverage=cov_sorted[:n_keep],
+            part_coverage=part_cov[kept],
+            **cols,  # type: ignore[arg-type]
+        )
+        if self.stop.patrol and grid.covered_count >= target_count:
+            # a new lap (whole block counted in the old one: laps change at block ends)
+            self.lap_times_s.append(float(t_sorted[n_keep - 1]) if n_keep else self.t_s)
+            self.lap += 1
+            grid.reset()
+            for lane in self.lanes:
+                lane.part_grid.reset()
+        return block, stop_here
