@@ -299,6 +299,20 @@ def _open_writer(path: Path, dynamic: bool = False):
     return fh, fmt
 
 
+def _coverage_bar(desc: str) -> Any:
+    """A coverage progress bar (0-100 %) on stderr."""
+    from tqdm import tqdm
+
+    return tqdm(
+        total=100.0,
+        unit="%",
+        desc=desc,
+        file=sys.stderr,
+        bar_format="{desc}: {percentage:3.0f}%|{bar}| {postfix}",
+        disable=None,
+    )
+
+
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
@@ -311,18 +325,7 @@ def run(args: argparse.Namespace) -> int:
         raise CLIError("an endless plan needs --max-time or a --target")
     dynamic = planner.vehicle.dynamic
     fh, fmt = _open_writer(args.out, dynamic) if args.out else (None, "")
-    bar = None
-    if not args.quiet:
-        from tqdm import tqdm
-
-        bar = tqdm(
-            total=100.0,
-            unit="%",
-            desc=f"{planner.config.system} coverage",
-            file=sys.stderr,
-            bar_format="{desc}: {percentage:3.0f}%|{bar}| {postfix}",
-            disable=None,
-        )
+    bar = None if args.quiet else _coverage_bar(f"{planner.config.system} coverage")
     path_n: list[np.ndarray] = []
     path_e: list[np.ndarray] = []
     n_samples = 0
@@ -481,18 +484,7 @@ def run_fleet(args: argparse.Namespace) -> int:
     if fleet.stop.endless:
         raise CLIError("an endless plan needs --max-time or a --target")
     fh, fmt = _open_fleet_writer(args.out, fleet.dynamic) if args.out else (None, "")
-    bar = None
-    if not args.quiet:
-        from tqdm import tqdm
-
-        bar = tqdm(
-            total=100.0,
-            unit="%",
-            desc=f"{fleet.config.system} x{fleet.size} coverage",
-            file=sys.stderr,
-            bar_format="{desc}: {percentage:3.0f}%|{bar}| {postfix}",
-            disable=None,
-        )
+    bar = None if args.quiet else _coverage_bar(f"{fleet.config.system} x{fleet.size} coverage")
     n_samples = 0
     length_m = [0.0] * fleet.size
     last: list[tuple[float, float] | None] = [None] * fleet.size
