@@ -70,6 +70,27 @@ def register(sub: argparse._SubParsersAction) -> None:
         help='JSON list of vehicles, e.g. [{"speed_mps": 2, "start_ne": [5, 5], '
         '"sensing_range_m": 1}]; unset fields: the flags\' values',
     )
+    fleet.add_argument(
+        "--deconfliction",
+        choices=("layers", "horizontal"),
+        default="layers",
+        help="layers (default): vehicle k at altitude + k * --vertical-separation, starts "
+        "--separation from the other parts; horizontal: parts shrunk by --separation strips",
+    )
+    fleet.add_argument(
+        "--separation",
+        type=float,
+        default=5.0,
+        metavar="M",
+        help="horizontal separation between vehicles, m (default 5)",
+    )
+    fleet.add_argument(
+        "--vertical-separation",
+        type=float,
+        default=5.0,
+        metavar="M",
+        help="spacing of the altitude layers, m (default 5)",
+    )
     out = p.add_argument_group("output")
     out.add_argument("--out", type=Path, help="samples file: .ndjson or .csv")
     out.add_argument("--plot", type=Path, help="PNG of path, obstacles and covered cells")
@@ -419,6 +440,7 @@ def build_fleet(args: argparse.Namespace):
     flags, a missing ``start_ne`` from the same spread."""
     from uavchaos.planning.fleet import (
         MAX_VEHICLES,
+        Deconfliction,
         FleetPlanner,
         VehicleSpec,
         default_partition_cell_m,
@@ -428,6 +450,14 @@ def build_fleet(args: argparse.Namespace):
 
     if args.vehicles is not None and args.fleet is not None:
         raise CLIError("give either --vehicles N or --fleet FILE, not both")
+    try:
+        deconfliction = Deconfliction(args.deconfliction, args.separation, args.vertical_separation)
+    except InvalidInputError as exc:
+        flags = {
+            "deconfliction.separation_m": "--separation",
+            "deconfliction.vertical_separation_m": "--vertical-separation",
+        }
+        raise InvalidInputError(flags.get(exc.field, "--deconfliction"), exc.reason) from None
     if args.plot:
         raise CLIError("--plot is not available with a fleet yet")
     env = build_environment(args)
@@ -449,7 +479,11 @@ def build_fleet(args: argparse.Namespace):
             starts = spread_starts_ne(env, min(count, MAX_VEHICLES), margin_m)
         specs = vehicle_specs(items, vehicle, sensor, starts)
         return FleetPlanner(
-            env, [VehicleSpec(s.vehicle, s.sensor, s.start_ne) for s in specs], config, stop
+            env,
+            [VehicleSpec(s.vehicle, s.sensor, s.start_ne) for s in specs],
+            config,
+            stop,
+            deconfliction=deconfliction,
         )
     except InvalidInputError as exc:
         raise InvalidInputError(f"{flag} {exc.field}", exc.reason) from None
@@ -542,6 +576,8 @@ def run_fleet(args: argparse.Namespace) -> int:
                 "sensing_range_m": spec.sensor.range_m,
                 "share": round(fleet.shares[k], 6),
                 "part_area_m2": round(fleet.partition.areas_m2[k], 3),
+                "flown_area_m2": round(fleet.parts[k].area, 3),
+                "altitude_m": fleet.vehicles_flown[k].altitude_m,
                 "seed": fleet.planners[k].config.seed,
                 "samples": fleet.vehicle_samples[k],
                 "coverage": round(fleet.part_coverage[k], 6),
@@ -555,6 +591,11 @@ def run_fleet(args: argparse.Namespace) -> int:
         "environment": fleet.env.name,
         "strategy": "partition",
         "fleet_size": fleet.size,
+        "deconfliction": {
+            "policy": fleet.deconfliction.policy,
+            "separation_m": fleet.deconfliction.separation_m,
+            "vertical_separation_m": fleet.deconfliction.vertical_separation_m,
+        },
         "samples": n_samples,
         "vehicle_model": fleet.vehicles[0].vehicle.model,
         "t_end_s": round(t_end_s, 3),

@@ -32,6 +32,12 @@ from uavchaos.planning.baselines import swath_m
 from uavchaos.planning.coverage import CoverageGrid, time_to
 from uavchaos.planning.environment import Environment
 from uavchaos.planning.fleet.darp import MAX_VEHICLES
+from uavchaos.planning.fleet.deconfliction import (
+    Deconfliction,
+    check_layer_starts,
+    layer_altitudes_m,
+    shrink_parts,
+)
 from uavchaos.planning.fleet.partition import EnvironmentPartition, partition_environment
 from uavchaos.planning.planner import Planner, PlannerConfig, make_planner
 from uavchaos.planning.types import SampleBlock, Sensor, StopCondition, Vehicle
@@ -199,6 +205,11 @@ class FleetPlanner:
     ``partition_cell_m`` the partition grid's cell (default
     :func:`default_partition_cell_m`); ``darp_options`` go to DARP (``seed`` defaults to
     the config's seed). Input errors name ``vehicles[k].<field>``.
+
+    ``deconfliction`` (default ``Deconfliction()``: altitude layers 5 m apart, starts 5 m
+    from the other parts): vehicle ``k`` flies ``vehicles_flown[k]`` (its layer's
+    altitude) inside ``parts[k]`` (its part, shrunk by the ``horizontal`` policy); see
+    :mod:`~uavchaos.planning.fleet.deconfliction`.
     """
 
     def __init__(
@@ -210,6 +221,7 @@ class FleetPlanner:
         *,
         coverage_sensor: Sensor | None = None,
         partition_cell_m: float | None = None,
+        deconfliction: Deconfliction | None = None,
         **darp_options: object,
     ) -> None:
         specs = list(vehicles)
@@ -248,6 +260,30 @@ class FleetPlanner:
             self.partition_cell_m,
             **darp_options,  # type: ignore[arg-type]
         )
+        self.deconfliction = deconfliction or Deconfliction()
+        if not isinstance(self.deconfliction, Deconfliction):
+            raise InvalidInputError("deconfliction", "must be a Deconfliction")
+        dc = self.deconfliction
+        starts_ne = [s.start_ne for s in specs]
+        raw_parts = self.partition.parts
+        flown = [s.vehicle for s in specs]
+        if dc.policy == "layers":
+            for k in range(len(specs)):
+                self.partition.vehicle_environment(k)  # a single polygon, or raise
+            check_layer_starts(raw_parts, starts_ne, dc.separation_m)
+            alts_m = layer_altitudes_m(
+                specs[0].vehicle.altitude_m, len(specs), dc.vertical_separation_m
+            )
+            flown = [
+                dataclasses.replace(v, altitude_m=a) for v, a in zip(flown, alts_m, strict=True)
+            ]
+            self.parts: tuple[Polygon, ...] = tuple(raw_parts)
+        else:
+            for k in range(len(specs)):
+                self.partition.vehicle_environment(k)
+            self.parts = tuple(shrink_parts(raw_parts, starts_ne, dc.separation_m))
+        #: each vehicle as flown (``layers``: its layer's altitude)
+        self.vehicles_flown: tuple[Vehicle, ...] = tuple(flown)
         self.grid = CoverageGrid(env, coverage_sensor or specs[0].sensor)
         lane_stop = StopCondition(
             max_time_s=self.stop.max_time_s,
@@ -261,9 +297,14 @@ class FleetPlanner:
         )
         self.lanes: list[_Lane] = []
         for k, s in enumerate(specs):
-            part_env = self.partition.vehicle_environment(k)
+            part = self.parts[k]
+            obstacles = tuple(o for o in env.obstacles if o.intersects(part))
+            try:
+                part_env = Environment(part, obstacles, s.start_ne, name=f"{env.name}#v{k}")
+            except InvalidInputError as exc:
+                raise InvalidInputError(f"vehicles[{k}].start_ne", exc.reason) from None
             cfg = dataclasses.replace(self.config, seed=vehicle_seed(self.config.seed, k))
-            planner = make_planner(part_env, s.vehicle, s.sensor, cfg, lane_stop)
+            planner = make_planner(part_env, flown[k], s.sensor, cfg, lane_stop)
             self.lanes.append(_Lane(k, planner, CoverageGrid(part_env, s.sensor)))
         self.times_to_target: dict[float, float] = {}
         self.lap = 0
