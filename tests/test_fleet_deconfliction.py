@@ -139,7 +139,22 @@ def test_horizontal_shrinks_parts_by_the_strip():
         for j in range(k):
             assert fp.parts[k].distance(fp.parts[j]) >= 4.0 - TOL_M
     assert len({v.altitude_m for v in fp.vehicles_flown}) == 1
+    assert 0.8 < fp.reachable_coverage < 1.0  # the strips' cost
     assert_separated(fp)
+
+
+def test_horizontal_refuses_a_target_the_strips_put_out_of_reach():
+    env = get_preset("50m-0obs")
+    specs = [VehicleSpec(Vehicle(), Sensor(), s) for s in spread_starts_ne(env, 3, 2.0)]
+    dc = Deconfliction("horizontal")
+    with pytest.raises(InvalidInputError) as err:
+        FleetPlanner(env, specs, None, StopCondition(target_coverage=0.95), deconfliction=dc)
+    assert err.value.field == "stop.target_coverage"
+    # with a time limit it flies (and stops at the limit); layers reach everything
+    bounded = StopCondition(target_coverage=0.95, max_time_s=5.0)
+    assert FleetPlanner(env, specs, None, bounded, deconfliction=dc).reachable_coverage < 0.95
+    layers = FleetPlanner(env, specs, None, StopCondition(target_coverage=0.95))
+    assert layers.reachable_coverage == 1.0
 
 
 def test_start_too_close_to_another_part_raises_naming_it():
@@ -181,6 +196,7 @@ def test_cli_deconfliction_flags(capsys):
         "vertical_separation_m": 5.0,
     }
     assert len({v["altitude_m"] for v in summary["vehicles"]}) == 1
+    assert summary["reachable_coverage"] < 1.0
     assert main([*argv, "--vertical-separation", "7", "--json"]) == 0
     alts = [v["altitude_m"] for v in json.loads(capsys.readouterr().out)["vehicles"]]
     assert np.allclose(np.diff(alts), 7.0)

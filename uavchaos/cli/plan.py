@@ -596,6 +596,7 @@ def run_fleet(args: argparse.Namespace) -> int:
             "separation_m": fleet.deconfliction.separation_m,
             "vertical_separation_m": fleet.deconfliction.vertical_separation_m,
         },
+        "reachable_coverage": round(fleet.reachable_coverage, 6),
         "samples": n_samples,
         "vehicle_model": fleet.vehicles[0].vehicle.model,
         "t_end_s": round(t_end_s, 3),

@@ -25,6 +25,7 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 from shapely.geometry import LineString, Point, Polygon
 
 from uavchaos.errors import InvalidInputError
@@ -47,6 +48,7 @@ __all__ = [
     "FleetPlanner",
     "VehicleSpec",
     "default_partition_cell_m",
+    "reachable_fraction",
     "spread_starts_ne",
     "vehicle_seed",
 ]
@@ -141,6 +143,22 @@ def spread_starts_ne(env: Environment, count: int, margin_m: float) -> list[tupl
         p = ring.interpolate((s0 + k * ring.length / count) % ring.length)
         starts.append((float(p.y), float(p.x)))
     return starts
+
+
+def reachable_fraction(grid: CoverageGrid, parts: Sequence[Polygon]) -> float:
+    """The largest fraction of ``grid``'s free cells that paths inside ``parts`` can cover:
+    thesis model, the cells that touch a part; footprint, the cells whose centre is within
+    the sensor's range of a part."""
+    flown = shapely.union_all(list(parts))
+    north, east = grid.cell_centres_ne()
+    north, east = north[grid.free], east[grid.free]
+    if grid.sensor.model == "thesis":
+        half = grid.cell_m / 2
+        cells = shapely.box(east - half, north - half, east + half, north + half)
+        hit = shapely.intersects(cells, flown)
+    else:
+        hit = shapely.dwithin(shapely.points(east, north), flown, grid.sensor.range_m)
+    return float(np.count_nonzero(hit)) / grid.free_total
 
 
 class _Lane:
@@ -295,6 +313,23 @@ class FleetPlanner:
             ),
             targets=self.stop.targets,
         )
+        #: upper bound of the combined coverage the flown parts allow (1 up to cells the
+        #: partition leaves out; below 1 with the ``horizontal`` policy's strips)
+        self.reachable_coverage = reachable_fraction(self.grid, self.parts)
+        tc = self.stop.target_coverage
+        if (
+            dc.policy == "horizontal"
+            and not self.stop.patrol
+            and tc is not None
+            and self.stop.max_time_s is None
+            and tc > self.reachable_coverage + 1e-12
+        ):
+            raise InvalidInputError(
+                "stop.target_coverage",
+                f"{tc:g} is out of reach: the horizontal policy's {dc.separation_m:g} m strips "
+                f"leave at most {self.reachable_coverage:.3f} of the area coverable (lower "
+                "the target or separation, set max_time_s, or use layers)",
+            )
         self.lanes: list[_Lane] = []
         for k, s in enumerate(specs):
             part = self.parts[k]
