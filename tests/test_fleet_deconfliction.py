@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 import shapely
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import Point, box
 
@@ -108,7 +108,9 @@ def test_planned_positions_are_separated_at_every_instant(choice, count, policy,
     except InvalidInputError as exc:
         # only a start that breaks the rule may be refused
         assert exc.field.endswith(".start_ne"), exc
+        event("refused: a start breaks the rule")
         return
+    event(f"flown: {policy}")
     assert_separated(fp)
     if policy == "layers":
         alts = [v.altitude_m for v in fp.vehicles_flown]
@@ -170,6 +172,15 @@ def test_start_too_close_to_another_part_raises_naming_it():
                 deconfliction=Deconfliction(policy),
             )
         assert err.value.field in ("vehicles[0].start_ne", "vehicles[1].start_ne")
+
+
+def test_a_layer_above_the_altitude_bound_names_the_vehicle():
+    env = get_preset("50m-0obs")
+    specs = [VehicleSpec(Vehicle(), Sensor(), s) for s in spread_starts_ne(env, 3, 2.0)]
+    dc = Deconfliction(vertical_separation_m=6000.0)
+    with pytest.raises(InvalidInputError) as err:
+        FleetPlanner(env, specs, None, StopCondition(max_time_s=5.0), deconfliction=dc)
+    assert err.value.field == "vehicles[2].altitude_m"
 
 
 @pytest.mark.parametrize(

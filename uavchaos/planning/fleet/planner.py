@@ -292,9 +292,17 @@ class FleetPlanner:
             alts_m = layer_altitudes_m(
                 specs[0].vehicle.altitude_m, len(specs), dc.vertical_separation_m
             )
-            flown = [
-                dataclasses.replace(v, altitude_m=a) for v, a in zip(flown, alts_m, strict=True)
-            ]
+            layered: list[Vehicle] = []
+            for k, (v, a) in enumerate(zip(flown, alts_m, strict=True)):
+                try:
+                    layered.append(dataclasses.replace(v, altitude_m=a))
+                except InvalidInputError as exc:
+                    raise InvalidInputError(
+                        f"vehicles[{k}].altitude_m",
+                        f"its layer, {a:g} m (vehicles[0].altitude_m + {k} x "
+                        f"vertical_separation_m): {exc.reason}",
+                    ) from None
+            flown = layered
             self.parts: tuple[Polygon, ...] = tuple(raw_parts)
         else:
             for k in range(len(specs)):
