@@ -98,9 +98,7 @@ class _BaselineBase:
         return float(self.pos[2])
 
     def _target_count(self) -> int:
-        if self.stop.target_coverage is None:
-            return self.grid.free_total + 1
-        return max(1, math.ceil(self.stop.target_coverage * self.grid.free_total - 1e-9))
+        return self.stop.target_count(self.grid.free_total)
 
     def _t_max(self) -> float:
         return math.inf if self.stop.max_time_s is None else float(self.stop.max_time_s)

@@ -244,14 +244,7 @@ class Planner:
         return self._done
 
     def _target_count(self) -> int:
-        total = self.grid.free_total
-        if self.stop.patrol:
-            frac = self.stop.rearm_coverage
-        elif self.stop.target_coverage is not None:
-            frac = self.stop.target_coverage
-        else:
-            return total + 1  # never stops on coverage
-        return max(1, math.ceil(frac * total - 1e-9))
+        return self.stop.target_count(self.grid.free_total)
 
     def _t_max(self) -> float:
         return math.inf if self.stop.max_time_s is None else float(self.stop.max_time_s)

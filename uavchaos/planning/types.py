@@ -6,6 +6,7 @@ Units and frames are in the names: local NED metres (``north_m``, ``east_m``,
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal, NamedTuple
 
@@ -194,3 +195,14 @@ class StopCondition:
     @property
     def endless(self) -> bool:
         return self.max_time_s is None and (self.patrol or self.target_coverage is None)
+
+    def target_count(self, free_cells: int) -> int:
+        """Covered cells (of ``free_cells``) at which a plan stops or a patrol starts a new
+        lap; ``free_cells + 1`` (never) when it stops on time alone."""
+        if self.patrol:
+            frac = self.rearm_coverage
+        elif self.target_coverage is not None:
+            frac = self.target_coverage
+        else:
+            return free_cells + 1
+        return max(1, math.ceil(frac * free_cells - 1e-9))
