@@ -320,6 +320,14 @@ def _open_writer(path: Path, dynamic: bool = False):
     return fh, fmt
 
 
+def _path_length_m(prev_ne: tuple[float, float] | None, north_m: Any, east_m: Any) -> float:
+    """Length of a block's path, from the previous block's last point when there is one."""
+    import numpy as np
+
+    gap = 0.0 if prev_ne is None else math.hypot(north_m[0] - prev_ne[0], east_m[0] - prev_ne[1])
+    return gap + float(np.hypot(np.diff(north_m), np.diff(east_m)).sum())
+
+
 def _coverage_bar(desc: str) -> Any:
     """A coverage progress bar (0-100 %) on stderr."""
     from tqdm import tqdm
@@ -365,9 +373,7 @@ def run(args: argparse.Namespace) -> int:
                 )
                 fh.write("".join(fmt.format(*row) for row in cols.tolist()))
             n, e = block.north_m, block.east_m
-            if last is not None:
-                length_m += math.hypot(n[0] - last[0], e[0] - last[1])
-            length_m += float(np.hypot(np.diff(n), np.diff(e)).sum())
+            length_m += _path_length_m(last, n, e)
             last = (n[-1], e[-1])
             if args.plot:
                 path_n.append(n)
@@ -546,10 +552,7 @@ def run_fleet(args: argparse.Namespace) -> int:
             for k in np.unique(block.vehicle).tolist():
                 mine = block.vehicle == k
                 n, e = block.north_m[mine], block.east_m[mine]
-                prev = last[k]
-                if prev is not None:
-                    length_m[k] += math.hypot(n[0] - prev[0], e[0] - prev[1])
-                length_m[k] += float(np.hypot(np.diff(n), np.diff(e)).sum())
+                length_m[k] += _path_length_m(last[k], n, e)
                 last[k] = (float(n[-1]), float(e[-1]))
             if bar is not None:
                 bar.n = 100.0 * coverage
