@@ -318,18 +318,12 @@ class TrajectoryShaper:
         c = np.concatenate(b.c)
         ph = np.concatenate(b.ph)
         n = len(x)
-        if n == 1:
+        if n == 1:  # a plan of one sample (after a commit the buffer keeps at least 3)
             if not final:
                 return []
-            v0, t0 = (self._fixed[0], self._fixed[1]) if self._fixed else (0.0, 0.0)
             self._clear()
             zero = np.zeros(1)
-            tx0 = np.array([self._fixed[2] if self._fixed else 1.0])
-            ty0 = np.array([self._fixed[3] if self._fixed else 0.0])
-            if v0 > 0.0:  # cannot happen: a fixed speed always has a sample after it
-                raise AssertionError("trajectory ended at speed")
-            return self._split(np.array([t0]), y, x, d, c, ph, zero * ty0, zero * tx0,
-                               zero, zero)  # fmt: skip
+            return self._split(zero.copy(), y, x, d, c, ph, zero, zero, zero, zero)
         tx = np.empty(n)
         ty = np.empty(n)
         rev = np.zeros(n, dtype=np.bool_)
