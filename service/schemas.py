@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import typing
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, ClassVar, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, create_model, model_validator
 from pydantic.fields import FieldInfo
@@ -29,6 +29,7 @@ from uavchaos.planning.options import (
     StopOptions,
     VehicleOptions,
     option_spec,
+    product_defaults,
     with_defaults,
 )
 from uavchaos.tuning.profile import NAME_PATTERN as PROFILE_NAME_PATTERN
@@ -118,7 +119,11 @@ class StartPoint(BaseModel):
 
 class _NullIsDefault(BaseModel):
     """REST spelling: ``null`` for an option whose default is not null means the default
-    (older clients sent ``"eps": null``; stored requests are re-read with these models)."""
+    (older clients sent ``"eps": null``; stored requests are re-read with these models).
+    Options in ``_null_is_value`` keep their null: a product default (below) stands in
+    for a library default of null, which stays a value of its own."""
+
+    _null_is_value: ClassVar[frozenset[str]] = frozenset()
 
     @model_validator(mode="before")
     @classmethod
@@ -131,6 +136,7 @@ class _NullIsDefault(BaseModel):
                 if not (
                     v is None
                     and k in fields
+                    and k not in cls._null_is_value
                     and fields[k].get_default(call_default_factory=True) is not None
                 )
             }
@@ -154,16 +160,45 @@ class _VehicleSpec(_NullIsDefault, VehicleOptions):
 VehicleSpec = with_defaults(_VehicleSpec, "VehicleSpec", __name__, model="multicopter")
 
 
-class PlannerSpec(_NullIsDefault, PlannerOptions):
+#: planner keys that name no planner: a request with only these gets the product default
+_NOT_A_PLANNER = frozenset({"seed", "profile", "unpredictability"})
+
+
+class _PlannerSpec(_NullIsDefault, PlannerOptions):
     """Planner options (declared by ``uavchaos.planning.options.PlannerOptions``), passed
     to ``PlannerConfig``; ``extra`` holds technique options, validated by the techniques'
-    option models (an unknown key is a 422 naming ``planner.extra.<key>``)."""
+    option models (an unknown key is a 422 naming ``planner.extra.<key>``).
+
+    ``unpredictability`` has the declaration's product default
+    (``options.PRODUCT_UNPREDICTABILITY``, docs/unpredictability.md) for a request that
+    names no planner option (``seed`` and ``profile`` aside); a request that names some
+    and no level gets exactly them (``unpredictability`` null, as before). ``null`` and
+    ``"none"``: no level. The stored request holds the resolved value."""
+
+    _null_is_value: ClassVar[frozenset[str]] = frozenset(
+        k
+        for k in product_defaults(PlannerOptions)
+        if PlannerOptions.model_fields[k].default is None
+    )
 
     profile: Annotated[str, Field(pattern=PROFILE_NAME_PATTERN)] | None = Field(
         None,
         description="a tuned profile's name (a file of the service's profiles directory, "
         "docs/tuning.md): its options are the base, the options given here override them",
     )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _named_planner_has_no_level(cls, data: Any) -> Any:
+        if isinstance(data, dict) and "unpredictability" not in data:
+            if any(k not in _NOT_A_PLANNER and v is not None for k, v in data.items()):
+                return {**data, "unpredictability": None}
+        return data
+
+
+PlannerSpec = with_defaults(
+    _PlannerSpec, "PlannerSpec", __name__, **product_defaults(PlannerOptions)
+)
 
 
 class StopSpec(_NullIsDefault, StopOptions):
@@ -294,7 +329,7 @@ class MissionCreate(BaseModel):
     start: StartPoint | None = None
     sensor: SensorSpec = Field(default_factory=SensorSpec)
     vehicle: VehicleSpec = Field(default_factory=VehicleSpec)  # type: ignore[valid-type]
-    planner: PlannerSpec = Field(default_factory=PlannerSpec)
+    planner: PlannerSpec = Field(default_factory=PlannerSpec)  # type: ignore[valid-type]
     stop: StopSpec = Field(default_factory=StopSpec)
     vehicles: list[FleetVehicle] | None = Field(
         None,

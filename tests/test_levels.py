@@ -13,7 +13,7 @@ from uavchaos.planning.planner import PlannerConfig, make_planner
 from uavchaos.planning.types import Sensor, StopCondition, Vehicle
 
 
-@pytest.mark.parametrize("level", sorted(LEVELS))
+@pytest.mark.parametrize("level", sorted(set(LEVELS) - {"none"}))
 def test_a_level_plans_exactly_as_its_options_spelt_out(level):
     env = Environment.rectangle(30.0, 25.0, start_ne=(1.0, 1.0))
     stop = StopCondition(0.8, max_time_s=2000.0)
@@ -30,6 +30,9 @@ def test_explicit_options_win_and_extra_merges():
     assert c.c == 2.0 and c.transit == "logistic"
     assert c.extra == {"ray_max_s": 5.0, "ray_spread_deg": 60.0}
     assert PlannerConfig().techniques == () and PlannerConfig().unpredictability is None
+    # none: the options as given
+    none = PlannerConfig(unpredictability="none", c=2.0)
+    assert none.techniques == () and none.c == 2.0 and none.transit is None
 
 
 def test_an_unknown_level_names_the_field():

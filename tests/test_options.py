@@ -33,6 +33,7 @@ from uavchaos.planning.options import (
     cli_flag,
     defaults,
     option_spec,
+    product_defaults,
 )
 from uavchaos.planning.planner import PlannerConfig
 from uavchaos.planning.techniques import TECHNIQUES, check_extra, extra_keys, option_models
@@ -255,8 +256,9 @@ def test_the_mission_default_vehicle_is_the_only_default_that_differs() -> None:
     assert defaults(VehicleSpec) == {**defaults(VehicleOptions), "model": "multicopter"}
     for spec, model in ((PlannerSpec, PlannerOptions), (SensorSpec, SensorOptions),
                         (StopSpec, StopOptions)):  # fmt: skip
-        # the planner's one field of its own: a tuned profile's name (docs/tuning.md)
-        own = {"profile": None} if spec is PlannerSpec else {}
+        # the planner's one field of its own: a tuned profile's name (docs/tuning.md), and
+        # the declared product default of unpredictability (docs/unpredictability.md)
+        own = {"profile": None, **product_defaults(model)} if spec is PlannerSpec else {}
         assert defaults(spec) == {**defaults(model), **own}
     # null means the default over REST (older requests were stored so)
     assert PlannerSpec.model_validate({"eps": None}).eps == defaults(PlannerOptions)["eps"]

@@ -4,11 +4,12 @@
    ``out/plan.ndjson`` and ``out/plan.png`` and prints the time to 90 % coverage.
 2. Starts the bundled mock autopilot (PX4 flavour, UDP on loopback) and the mission
    service (uvicorn on a free loopback port, SQLite file ``out/demo.sqlite3``), creates a
-   surveillance mission over a 150 m x 100 m field with a no-fly zone (hybrid
-   Arnold-Logistic planner, 10 m/s, multicopter model: 3 m/s^2, 4 m/s^3, 6 m camera
-   footprint), flies it through ``POST /v1/missions/{id}/flights`` (arm, take-off,
-   OFFBOARD, position+velocity+acceleration setpoints at 20 Hz, predictive fence, land)
-   on the mock's PX4 cascade (airframe 4 m/s^2, MPC_XY_VEL_MAX 15), shows the live
+   surveillance mission over a 150 m x 100 m field with a no-fly zone (no planner named:
+   the product default, ``unpredictability`` high, docs/unpredictability.md; 10 m/s,
+   multicopter model: 3 m/s^2, 4 m/s^3, 6 m camera footprint), flies it through
+   ``POST /v1/missions/{id}/flights`` (arm, take-off, OFFBOARD,
+   position+velocity+acceleration setpoints at 20 Hz, predictive fence, land) on the
+   mock's PX4 cascade (airframe 4 m/s^2, MPC_XY_VEL_MAX 15), shows the live
    coverage measured from the vehicle's reported positions with a progress bar, prints
    the largest excursion outside the fence and the fence events, and writes
    ``out/flight.png``: the fence (area, no-fly zone, margin), the plan and the flown track.
@@ -45,7 +46,7 @@ def _free_tcp_port() -> int:
 
 
 def plan_step() -> int:
-    print("== 1/2 plan: standard Arnold on the thesis' 50 m empty area", flush=True)
+    print("== 1/2 plan: standard Arnold on the thesis' 50 m empty area (the thesis)", flush=True)
     return cli_main(
         [
             "plan",
@@ -85,14 +86,9 @@ def mission_body(flight_s: float) -> dict:
             "max_jerk_mps3": 4.0,
         },
         "sensor": {"range_m": 6.0, "model": "footprint"},
-        "planner": {
-            "system": "arnold",
-            "index": 3,
-            "seed": 7,
-            "transit": "logistic",
-            "techniques": ["orientation", "zoning"],
-            "c": 0.65,
-        },
+        # no planner option named: the service plans with the product default
+        # (options.PRODUCT_UNPREDICTABILITY, docs/unpredictability.md)
+        "planner": {"seed": 7},
         "stop": {"target_coverage": 0.9, "max_time_s": flight_s},
     }
 
@@ -146,9 +142,10 @@ def flight_step(flight_s: float) -> int:
             r = client.post("/v1/missions", json=body)
             r.raise_for_status()
             mission = r.json()
+            level = mission["request"]["planner"]["unpredictability"]
             print(
-                f"mission {mission['id']}: 150 m x 100 m field, no-fly zone, hybrid "
-                f"Arnold-Logistic, seed 7 (service at {base}/docs)"
+                f"mission {mission['id']}: 150 m x 100 m field, no-fly zone, the product's "
+                f"default planner (unpredictability {level}), seed 7 (service at {base}/docs)"
             )
             r = client.post(
                 f"/v1/missions/{mission['id']}/flights",

@@ -57,7 +57,11 @@ export function renderSection(container, spec, section, schema, opts = {}) {
   for (const [name, raw] of Object.entries(props)) {
     if ((opts.omit ?? []).includes(name)) continue;
     const s = nonNull(raw);
-    const def = raw.default;
+    // a product default (options.py `product=`, e.g. planner.unpredictability) applies only
+    // when no other option of the section is given: shown as "(default: ...)", never
+    // preselected, and a value picked is always sent
+    const product = raw.product_default ?? s.product_default;
+    const def = product === undefined ? raw.default : undefined;
     const id = `f-${section}-${name}`;
     const path = `${section}.${name}`;
     const wrap = el("div", { class: "field" });
@@ -87,7 +91,9 @@ export function renderSection(container, spec, section, schema, opts = {}) {
       if (choices) {
         kind = "select";
         input = el("select", { id, name: path });
-        if (s.nullable || def === undefined) {
+        if (product !== undefined) {
+          input.append(el("option", { value: "" }, `(default: ${product}, or none with other options)`));
+        } else if (s.nullable || def === undefined) {
           input.append(el("option", { value: "" }, def === undefined ? "(none)" : "(default)"));
         }
         for (const v of choices) {

@@ -115,7 +115,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     src.add_argument("--preset", help="thesis layout, e.g. 50m-0obs")
     src.add_argument("--area", type=Path, help="GeoJSON area (also the geofence)")
     src.add_argument("--obstacles", type=Path, help="GeoJSON obstacles (with --area)")
-    src.add_argument("--system", default="arnold")
+    src.add_argument(
+        "--system",
+        default=None,
+        help="the chaotic system (default arnold; naming it, or any planner flag but --seed, "
+        "plans exactly what the flags say, without the product's --unpredictability default)",
+    )
     src.add_argument("--seed", type=int, default=None)
     _add_planner_flags(p)
     src.add_argument("--speed", type=float, default=5.0, help="speed_mps (default 5)")
@@ -276,25 +281,39 @@ def _add_planner_flags(p: argparse.ArgumentParser) -> None:
     """The planner's options other than --system/--seed, derived from their declaration
     (uavchaos/planning/options.py) exactly as `uavchaos plan` derives them."""
     from uavchaos.cli.plan import _add_flag
-    from uavchaos.planning.options import PlannerOptions
+    from uavchaos.planning.options import PlannerOptions, product_defaults
 
     group = p.add_argument_group("planner (as uavchaos plan; technique options: --extra)")
+    product = product_defaults(PlannerOptions)
     for name in PlannerOptions.model_fields:
         if name not in ("system", "seed"):
             _add_flag(group, PlannerOptions, name)
+            if name in product:  # the help names the product default fly plans with
+                action = group._group_actions[-1]
+                action.help = (action.help or "").rsplit(" (default ", 1)[0] + (
+                    f" (default {product[name]} when no other planner flag but --seed is "
+                    "given, else none)"
+                )
 
 
 def planner_config(args: argparse.Namespace) -> Any:
-    """The PlannerConfig of the flags; a bad value names the flag."""
+    """The PlannerConfig of the flags; a bad value names the flag.
+
+    Flags that name no planner option (``--seed`` aside) plan with the declaration's
+    product default (``options.product_defaults``: ``--unpredictability high``,
+    docs/unpredictability.md), as a mission does; flags that name some plan exactly them,
+    with the library's defaults for the rest (no level unless ``--unpredictability``)."""
     from uavchaos.cli.plan import _flag_error, option_values
-    from uavchaos.planning.options import PlannerOptions
+    from uavchaos.planning.options import PlannerOptions, product_defaults
     from uavchaos.planning.planner import PlannerConfig
 
     values = option_values(args, PlannerOptions)
     values.pop("system", None)
     values.pop("seed", None)
+    if not values and args.system is None:
+        values = dict(product_defaults(PlannerOptions))
     try:
-        return PlannerConfig(system=args.system, seed=args.seed, **values)
+        return PlannerConfig(system=args.system or "arnold", seed=args.seed, **values)
     except InvalidInputError as exc:
         raise _flag_error(exc) from None
 
@@ -360,6 +379,7 @@ def run(args: argparse.Namespace) -> int:
     if args.vehicles is not None or args.fleet is not None:
         from uavchaos.cli.fly_fleet import run_fleet
 
+        args.system = args.system or "arnold"  # a fleet flight plans as before
         return run_fleet(args)
     if args.sysid or args.sysid_base is not None or args.shared_link:
         raise CLIError("--sysid / --sysid-base / --shared-link need --vehicles N or --fleet FILE")

@@ -33,6 +33,7 @@ _HYBRID: dict[str, Any] = {
 }
 
 LEVELS: dict[str, dict[str, Any]] = {
+    "none": {},  # the options as given
     "fast": {**_HYBRID, "extra": {}},
     "balanced": {**_HYBRID, "extra": {"ray_max_s": 8.0}},
     "high": {**_HYBRID, "extra": {"ray_max_s": 10.0, "ray_spread_deg": 60.0}},

@@ -55,6 +55,15 @@ INTEGRATORS: tuple[str, ...] = ("adaptive", "rk4")
 PX4_MPC_ACC_HOR_MPS2 = 3.0
 PX4_MPC_JERK_AUTO_MPS3 = 4.0
 
+#: The ``unpredictability`` levels (uavchaos.planning.levels; ``none``: no level).
+UNPREDICTABILITY_LEVELS: tuple[str, ...] = ("none", "fast", "balanced", "high")
+#: The product default of ``unpredictability`` (docs/unpredictability.md, "The shipped
+#: default"): what a mission and ``uavchaos fly`` plan with when they name no planner
+#: option, chosen from ``bench flight`` (flown at drone speed) and ``bench
+#: unpredictability`` (the learned intruder). The library and ``uavchaos plan`` keep
+#: null, the thesis' planner, for the reproduction.
+PRODUCT_UNPREDICTABILITY = "high"
+
 #: The largest state dimension of a registered system (``index`` is checked against the
 #: chosen system's own dimension by PlannerConfig).
 MAX_SYSTEM_DIM = 3
@@ -84,22 +93,31 @@ def Choice(*values: Any) -> Any:  # noqa: N802 (a type constructor)
     return Annotated[Literal[values], BeforeValidator(_no_bool)]
 
 
+_NO_PRODUCT_DEFAULT = object()
+
+
 def option(
     default: Any = ...,
     *,
     doc: str,
     unit: str | None = None,
     accepts: str | None = None,
+    product: Any = _NO_PRODUCT_DEFAULT,
     **constraints: Any,
 ) -> Any:
     """A field: ``doc`` (description), ``unit`` (SI, in the JSON schema as ``unit``),
     ``accepts`` (how to say the allowed values in an error when the type alone cannot
-    say it), and pydantic constraints (``ge``, ``gt``, ``le``, ``lt``, ``max_length``)."""
+    say it), ``product`` (the *product default*: what the product's surfaces, the
+    service and ``uavchaos fly``, use where the library keeps ``default``; in the JSON
+    schema as ``product_default``, read back by :func:`product_defaults`), and pydantic
+    constraints (``ge``, ``gt``, ``le``, ``lt``, ``max_length``)."""
     extra: dict[str, Any] = {}
     if unit is not None:
         extra["unit"] = unit
     if accepts is not None:
         extra["accepts"] = accepts
+    if product is not _NO_PRODUCT_DEFAULT:
+        extra["product_default"] = product
     if "default_factory" not in constraints:
         constraints["default"] = default
     return Field(description=doc, json_schema_extra=extra or None, **constraints)
@@ -132,6 +150,18 @@ def defaults(model: type[BaseModel]) -> dict[str, Any]:
         name: info.get_default(call_default_factory=True)
         for name, info in model.model_fields.items()
     }
+
+
+def product_defaults(model: type[BaseModel]) -> dict[str, Any]:
+    """The fields of ``model`` declared with a product default (``option(product=...)``)
+    and that default: the service's request models and ``uavchaos fly`` take these where
+    the library (and ``uavchaos plan``, the thesis reproduction) keeps ``defaults``."""
+    out: dict[str, Any] = {}
+    for name, info in model.model_fields.items():
+        extra = info.json_schema_extra if isinstance(info.json_schema_extra, dict) else {}
+        if "product_default" in extra:
+            out[name] = extra["product_default"]
+    return out
 
 
 # --------------------------------------------------------------- the option models
@@ -203,12 +233,15 @@ class PlannerOptions(Options):
         doc="technique options by name (each declared by its technique's option model; "
         "an unknown key is an error)",
     )
-    unpredictability: Choice("fast", "balanced", "high") | None = option(
+    unpredictability: Choice(*UNPREDICTABILITY_LEVELS) | None = option(
         None,
+        product=PRODUCT_UNPREDICTABILITY,
         doc="a point on the measured speed / learnability frontier "
         "(docs/unpredictability.md): sets the planner options left at their defaults "
         "(fast: rays; balanced: rays, legs <= 8 s; high: rays, legs <= 10 s, picks 60 deg "
-        "apart); none: the options as given (the thesis' planner by default)",
+        "apart); none or null: the options as given (the thesis' planner by default). "
+        f"Library and `uavchaos plan`: null; missions and `uavchaos fly`: "
+        f"{PRODUCT_UNPREDICTABILITY} when the request names no planner option",
     )
 
 
