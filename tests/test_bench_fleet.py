@@ -19,15 +19,17 @@ def test_bench_fleet_smoke(tmp_path, monkeypatch, capsys):
             "--window", "300", "--workers", "1", "--cache", "", "--out", str(out)]  # fmt: skip
     assert main(argv) == 0
     text = out.read_text()
-    # every registered strategy and both baselines ran, for N = 1 and 2
+    # every registered strategy (rays, judged; chase) and both baselines ran, for N = 1 and 2
     for s in STRATEGIES:
-        assert f"| 50m-0obs | chaotic {s} | 2 |" in text
+        assert f"| 50m-0obs | rays {s} | 2 |" in text
+        assert f"| 50m-0obs | chase {s}" in text
     for name in ("sweeps", "random walks"):
         assert f"| 50m-0obs | {name} | 2 |" in text
     assert "Separation violations over every run" in text and "**0**" in text
     assert "P_D(30 s) mean / observing" in text and "Claim: the chaotic fleet" in text
     assert (tmp_path / "figures" / "fleet_t90.png").stat().st_size > 0
     assert (tmp_path / "figures" / "fleet_pd.png").stat().st_size > 0
+    assert "| 50m-0obs | rays partition, fixed windows | 2 |" in text
     assert "runs to do" in capsys.readouterr().out
 
 

@@ -2,10 +2,14 @@
 
 For N = 1, 2, 4, 8 identical multicopters (10 m/s, PX4 limits) on the 200 m presets and
 a 500 m x 500 m field, every fleet strategy registered in
-:data:`uavchaos.planning.fleet.STRATEGIES` flies an endless patrol (the best chaotic
-planner of ``bench flight``, "best chase (1000 legs)"), next to two baselines on the same
-DARP partition, the same starts and the same altitude layers: N boustrophedon sweeps
-(one per part, repeated from where the last one ended) and N random walks (one per part).
+:data:`uavchaos.planning.fleet.STRATEGIES` flies an endless patrol with the fastest chaotic
+planner of ``bench flight`` at drone speed, "rays (1000 legs, 64 chaotic headings)" (the
+*rays* rows: the goal, the claim and the default strategy are judged on them). Rows kept
+for the reader: the same planner with every vehicle's planner window fixed
+(``lane_windows="fixed"``, the fleet before the window scaling) and the earlier chaotic
+planner, "best chase (1000 legs)" (*chase*). Next to them two baselines on the same DARP
+partition, the same starts and the same altitude layers: N boustrophedon sweeps (one per
+part, repeated from where the last one ended) and N random walks (one per part).
 Every run is scored by :class:`uavchaos.planning.patrol.PatrolScorer`: time to 90 %
 (the first lap), then idleness and P_D(tau) over a window of ``--window`` s after it;
 every run's planned positions are checked for separation at every sample time.
@@ -45,7 +49,17 @@ TAUS_S = (60.0, 300.0, 900.0)
 WINDOW_S = 3600.0
 #: the issue's goal: T(N) <= GOAL_FACTOR * T(1) / N
 GOAL_FACTOR = 1.25
-CHAOTIC = "best chase (1000 legs)"
+#: chaotic planner families: row prefix -> the ``bench flight`` planner flown in every part
+CHAOTIC: dict[str, str] = {
+    "rays": "rays (1000 legs, 64 chaotic headings)",
+    "chase": "best chase (1000 legs)",
+}
+#: the family the goal, the claim and the default strategy are judged on
+PRIMARY = "rays"
+#: suffix of a row whose vehicles keep the config's planner window (lane_windows="fixed")
+FIXED = ", fixed windows"
+#: cached rows of the earlier report (chase, before the window scaling) under their names
+_RENAMED = {"chaotic partition": "chase partition, fixed windows", "chaotic shared": "chase shared"}
 BASELINES = ("sweeps", "random walks")
 TOL_M = 1e-6
 
@@ -58,7 +72,40 @@ def strategies() -> list[str]:
 
 
 def planners() -> list[str]:
-    return [*(f"chaotic {s}" for s in strategies()), *BASELINES]
+    """The rows: rays per strategy (judged), rays with fixed windows and chase per
+    strategy (for the reader: the shared strategy's vehicles fly the whole region and keep
+    the config's window anyway), then the baselines."""
+    scaled = [s for s in strategies() if s != "shared"]
+    return [
+        *(f"{PRIMARY} {s}" for s in strategies()),
+        *(f"{PRIMARY} {s}{FIXED}" for s in scaled),
+        *(f"chase {s}{FIXED if s in scaled else ''}" for s in strategies()),
+        *BASELINES,
+    ]
+
+
+def parse_planner(name: str) -> tuple[str, str, str] | None:
+    """(family, strategy, lane_windows) of a chaotic row; None for a baseline."""
+    if name in BASELINES:
+        return None
+    family, _, rest = name.partition(" ")
+    windows = "fixed" if rest.endswith(FIXED) else "scaled"
+    return family, rest.removesuffix(FIXED), windows
+
+
+def primary_names(names: Sequence[str]) -> list[str]:
+    """The judged rows: the primary family with scaled windows, one per strategy."""
+    out = []
+    for n in names:
+        parsed = parse_planner(n)
+        if parsed is not None and parsed[0] == PRIMARY and parsed[2] == "scaled":
+            out.append(n)
+    return out
+
+
+def strategy_of(name: str) -> str:
+    parsed = parse_planner(name)
+    return name if parsed is None else parsed[1]
 
 
 @dataclass
@@ -80,7 +127,10 @@ class FleetRun:
 
 
 # ------------------------------------------------------------------------- the runs
-def _setup(field_name: str, count: int, seed: int, strategy: str, cap_s: float | None):
+def _setup(
+    field_name: str, count: int, seed: int, strategy: str, cap_s: float | None,
+    family: str = PRIMARY, lane_windows: str = "scaled",
+):  # fmt: skip
     """The fleet planner of a run (a patrol bounded by ``cap_s``)."""
     from uavchaos.bench.flight import field_environment, planner_specs
     from uavchaos.planning.fleet import (
@@ -96,14 +146,15 @@ def _setup(field_name: str, count: int, seed: int, strategy: str, cap_s: float |
     rng_m, model = FIELDS[field_name]
     sensor = Sensor(range_m=rng_m, model=model)  # type: ignore[arg-type]
     vehicle = Vehicle(speed_mps=SPEED_MPS, model="multicopter")
-    spec = dict(planner_specs()[CHAOTIC])
+    spec = dict(planner_specs()[CHAOTIC[family]])
     spec["techniques"] = tuple(spec.get("techniques", ()))
     config = PlannerConfig(seed=seed, **spec)
     margin_m = max(config.boundary_offset_m, 1.5 * default_partition_cell_m(env, [sensor]))
     starts = spread_starts_ne(env, count, margin_m)
     specs = [VehicleSpec(vehicle, sensor, s) for s in starts]
     stop = StopCondition(patrol=True, max_time_s=cap_s)
-    return env, sensor, FleetPlanner(env, specs, config, stop, strategy=strategy)
+    fp = FleetPlanner(env, specs, config, stop, strategy=strategy, lane_windows=lane_windows)
+    return env, sensor, fp
 
 
 def cap_s(field_name: str, window_s: float) -> float:
@@ -238,14 +289,16 @@ def run_one(job: tuple[str, str, int, int, float]) -> FleetRun:
     field_name, planner, count, seed, window_s = job
     wall = time.perf_counter()
     cap = cap_s(field_name, window_s)
-    strategy = planner.removeprefix("chaotic ") if planner.startswith("chaotic ") else "partition"
-    env, sensor, fp = _setup(field_name, count, seed, strategy, cap)
+    parsed = parse_planner(planner)
+    # the baselines fly the partition strategy's parts, starts and layers
+    family, strategy, windows = parsed or (PRIMARY, "partition", "scaled")
+    env, sensor, fp = _setup(field_name, count, seed, strategy, cap, family, windows)
     scorer = PatrolScorer(
         env, [s.sensor for s in fp.vehicles],
         {"taus_s": TAUS_S, "first_lap_coverage": 0.9, "window_s": window_s},
     )  # fmt: skip
     blocks: Iterable[tuple[np.ndarray, ...]]
-    if planner.startswith("chaotic "):
+    if parsed is not None:
         blocks = ((b.t_s, b.vehicle, b.north_m, b.east_m, b.down_m) for b in fp.blocks())
         parts = list(fp.parts)
     else:  # the partition strategy's parts, starts and layers
@@ -309,6 +362,12 @@ def run_jobs(
     if cache is not None and cache.exists():
         with open(cache, "rb") as fh:
             done = pickle.load(fh)
+        for key in list(done):  # the earlier report's rows under their current names
+            f_, p_, rest = key.split("|", 2)
+            if p_ in _RENAMED and f"{f_}|{_RENAMED[p_]}|{rest}" not in done:
+                run = done.pop(key)
+                run.planner = _RENAMED[p_]
+                done[f"{f_}|{_RENAMED[p_]}|{rest}"] = run
     todo = [j for j in jobs if _key(j) not in done]
     # the longest first (more vehicles, larger field), so the workers end together
     todo.sort(key=lambda j: (-j[2], j[0] != "field-500m"))
@@ -372,7 +431,8 @@ def report(
         return [r for r in results.values()
                 if (r.field_name, r.planner, r.vehicles) == (f, name, n)]  # fmt: skip
 
-    chaotic = [p for p in names if p.startswith("chaotic ")]
+    chaotic = primary_names(names)
+    every_chaotic = [p for p in names if parse_planner(p) is not None]
     # time to 90 %
     rows = []
     goal_rows = []
@@ -402,7 +462,7 @@ def report(
             if meds:
                 best = min(meds, key=lambda p: meds[p])
                 better[best] += 1
-                goal_rows.append(f"{f} N={n}: {best.removeprefix('chaotic ')}")
+                goal_rows.append(f"{f} N={n}: {best.removeprefix(f'{PRIMARY} ')}")
     header_t = ["field", "planner", "N", "time to 90 % (s) median [IQR]", "T(1) / T(N)",
                 f"goal {GOAL_FACTOR:g} T(1)/N (s)", "goal", "separation violations"]  # fmt: skip
     # patrol scores
@@ -431,15 +491,19 @@ def report(
     claim = []
     short = f"{TAUS_S[0]:g}"
     wins = total = 0
+    claim_tally: dict[str, list[int]] = {p: [0, 0] for p in every_chaotic}
     for f in fields:
         for n in counts:
             sw = _q([_get(r, "detection", short, "observing") for r in runs(f, "sweeps", n)], False)
-            for p in chaotic:
+            for p in every_chaotic:
                 ch = _q([_get(r, "detection", short, "observing") for r in runs(f, p, n)], False)
                 if math.isnan(sw[0]) or math.isnan(ch[0]):
                     continue
-                total += 1
-                wins += ch[0] > sw[0]
+                claim_tally[p][0] += ch[0] > sw[0]
+                claim_tally[p][1] += 1
+                if p in chaotic:
+                    total += 1
+                    wins += ch[0] > sw[0]
                 claim.append([f, n, p, f"{ch[0]:.3f}", f"{sw[0]:.3f}",
                               "yes" if ch[0] > sw[0] else "no"])  # fmt: skip
     all_runs = list(results.values())
@@ -460,11 +524,18 @@ def report(
         "",
         f"N identical multicopters at {SPEED_MPS:g} m/s (PX4's MPC_ACC_HOR 3 m/s^2, "
         f"MPC_JERK_AUTO 4 m/s^3), starts spread along the inset boundary (`plan --vehicles`), "
-        "altitude layers 5 m apart (the default deconfliction). Chaotic planner: "
-        f"*{CHAOTIC}* of `bench flight` (Arnold, logistic transit, orientation + frontier "
-        "chase), one per vehicle, for every registered fleet strategy ("
-        + ", ".join(f"`{s}`" for s in (p.removeprefix("chaotic ") for p in chaotic))
-        + "). Baselines on the partition strategy's DARP parts, starts and layers: *sweeps*, "
+        "altitude layers 5 m apart (the default deconfliction). Chaotic planner of the "
+        f"*{PRIMARY}* rows (the goal, the claim and the default strategy are judged on them): "
+        f"*{CHAOTIC[PRIMARY]}* of `bench flight`, its fastest chaotic planner at drone speed "
+        "(Arnold flow, straight legs along the best of 64 chaotic headings), one per vehicle, "
+        "for every registered fleet strategy ("
+        + ", ".join(f"`{s}`" for s in (strategy_of(p) for p in chaotic))
+        + "); each vehicle's planner window scaled to its part (`lane_windows='scaled'`, "
+        "docs/fleet.md). For the reader: *" + f"{PRIMARY} partition{FIXED}" + "*, the same "
+        "with every vehicle's window fixed (the fleet before that change), and *chase*, the "
+        f"earlier report's planner *{CHAOTIC['chase']}* (frontier chase; its rows are the "
+        "earlier report's, fixed windows). Baselines on the partition strategy's DARP parts, "
+        "starts and layers: *sweeps*, "
         "one boustrophedon sweep per part, repeated from where the last ended; *random walks*, "
         "one per part (new uniform heading every 2 s). Fields: "
         + ", ".join(
@@ -504,7 +575,7 @@ def report(
         lines += [
             "Faster chaotic strategy (median time to 90 %) per field and N > 1: "
             + "; ".join(goal_rows)
-            + f". **{default.removeprefix('chaotic ')}** is faster in {better[default]} of "
+            + f". **{default.removeprefix(f'{PRIMARY} ')}** is faster in {better[default]} of "
             f"{sum(better.values())} cases.",
             "",
         ]
@@ -525,7 +596,10 @@ def report(
         "",
         f"### Claim: the chaotic fleet beats the sweeps on the observing intruder's P_D({short} s)",
         "",
-        f"Holds in **{wins} of {total}** (field, N, strategy) cases (medians over seeds).",
+        f"Holds in **{wins} of {total}** (field, N, strategy) cases for the {PRIMARY} rows "
+        "(medians over seeds); per row: "
+        + "; ".join(f"{p} {w} of {c}" for p, (w, c) in claim_tally.items() if c)
+        + ".",
         "",
         md_table(
             ["field", "N", "planner", f"observing P_D({short} s)", "sweeps", "higher"], claim
@@ -540,11 +614,11 @@ def report(
         + "; ".join(f"{p} met in {m} of {c}" for p, (m, c) in tally.items() if c)
         + ".",
         f"- Claim (chaotic fleet above the sweeps on the observing intruder's P_D({short} s)): "
-        f"holds in {wins} of {total} (field, N, strategy) cases.",
+        f"holds in {wins} of {total} (field, N, strategy) cases for the {PRIMARY} rows.",
     ]
     if choice is not None:
         summary.append(
-            f"- Default strategy by the bench: **{choice.removeprefix('chaotic ')}** (better in "
+            f"- Default strategy by the bench: **{choice.removeprefix(f'{PRIMARY} ')}** (better in "
             'most (field, N, figure) cases; see "Choosing the default strategy").'
         )
     at = lines.index("## Separation")
@@ -587,9 +661,9 @@ def strategy_choice(
                 row.append(" / ".join(_fmt((meds[p],) * 3, digits).split(" [")[0]
                                       for p in chaotic))  # fmt: skip
             rows.append(row)
-    names = " / ".join(p.removeprefix("chaotic ") for p in chaotic)
+    names = " / ".join(strategy_of(p) for p in chaotic)
     summary = "; ".join(
-        f"{fig}: " + ", ".join(f"{p.removeprefix('chaotic ')} {wins[(fig, p)]}" for p in chaotic)
+        f"{fig}: " + ", ".join(f"{p.removeprefix(f'{PRIMARY} ')} {wins[(fig, p)]}" for p in chaotic)
         for fig in figs
     )
     total = {p: sum(wins[(fig, p)] for fig in figs) for p in chaotic}
@@ -599,8 +673,8 @@ def strategy_choice(
         "",
         f"Medians per field and N > 1, {names}. Cases each strategy is better in: {summary}. "
         "Summed over the four figures: "
-        + ", ".join(f"{p.removeprefix('chaotic ')} {total[p]}" for p in chaotic)
-        + f": the bench's choice for the default is **{choice.removeprefix('chaotic ')}**.",
+        + ", ".join(f"{p.removeprefix(f'{PRIMARY} ')} {total[p]}" for p in chaotic)
+        + f": the bench's choice for the default is **{choice.removeprefix(f'{PRIMARY} ')}**.",
         "",
         md_table(["field", "N", *figs], rows),
         "",
@@ -626,11 +700,14 @@ def figures(results: dict[str, FleetRun], fields: Sequence[str], counts: Sequenc
 
     fig, axes = plt.subplots(1, len(fields), figsize=(4.5 * len(fields), 4), squeeze=False)
     for ax, f in zip(axes[0], fields, strict=True):
+        judged = primary_names(names)
         for name in names:
             ys = [med(f, name, n, lambda r: r.first_lap_s) for n in counts]
-            ax.plot(counts, ys, marker="o", label=name)
-        for name in names:
-            if name.startswith("chaotic ") and 1 in counts:
+            side = parse_planner(name) is not None and name not in judged  # for the reader
+            ax.plot(counts, ys, "--" if side else "-", marker="o", label=name,
+                    alpha=0.6 if side else 1.0)  # fmt: skip
+        for name in judged:
+            if 1 in counts:
                 t1 = med(f, name, 1, lambda r: r.first_lap_s)
                 ax.plot(counts, [GOAL_FACTOR * t1 / n for n in counts], ":", color="0.5")
                 break
@@ -649,7 +726,8 @@ def figures(results: dict[str, FleetRun], fields: Sequence[str], counts: Sequenc
     n_show = max(counts)
     fig, axes = plt.subplots(1, len(fields), figsize=(4.5 * len(fields), 4), squeeze=False)
     for ax, f in zip(axes[0], fields, strict=True):
-        for colour, name in enumerate(names):
+        shown = [n for n in names if parse_planner(n) is None or n in primary_names(names)]
+        for colour, name in enumerate(shown):
             for kind, style in (("mean", "-"), ("observing", "--")):
                 ys = [med(f, name, n_show,
                           lambda r, k=f"{tau:g}", kind=kind: _get(r, "detection", k, kind))

@@ -52,6 +52,7 @@ __all__ = [
     "FleetPlanner",
     "VehicleSpec",
     "default_partition_cell_m",
+    "lane_block_steps",
     "reachable_fraction",
     "spread_starts_ne",
     "vehicle_seed",
@@ -124,6 +125,26 @@ def default_partition_cell_m(env: Environment, sensors: Sequence[Sensor]) -> flo
     minx, miny, maxx, maxy = env.area.bounds
     finest = min(s.cell_size_m for s in sensors)
     return max(finest, math.sqrt((maxx - minx) * (maxy - miny) / _PARTITION_CELLS))
+
+
+#: ``FleetPlanner(lane_windows=...)``: how a vehicle's planner window follows its region
+LANE_WINDOWS = ("scaled", "fixed")
+
+
+def lane_block_steps(block_steps: int, region_m2: float, area_m2: float) -> int:
+    """The planner window (``block_steps``) of a vehicle flying a region of ``region_m2``
+    of an area whose free region is ``area_m2`` (``lane_windows="scaled"``).
+
+    The techniques act between blocks; the zoning criterion (eq. 4.1) judges a flow over
+    one block. A block is a time window: in a region ``r`` times the area's linear size
+    the vehicle (same speed, same dynamics) crosses it ``1 / r`` times as often, so the
+    window that means "the flow still finds new cells" in the whole area is ``r`` times
+    shorter there: ``round(block_steps * sqrt(region_m2 / area_m2))``, at least 1, and
+    ``block_steps`` itself for the whole area (one vehicle). Measured in docs/fleet.md
+    ("Where the fleet's time goes")."""
+    if area_m2 <= 0 or region_m2 >= area_m2:
+        return int(block_steps)
+    return max(1, round(int(block_steps) * math.sqrt(max(region_m2, 0.0) / area_m2)))
 
 
 def spread_starts_ne(env: Environment, count: int, margin_m: float) -> list[tuple[float, float]]:
@@ -238,6 +259,10 @@ class FleetPlanner:
     ``goal_radius_m`` (shared: the goal rule's radius, ``"auto"`` = half a zone side),
     ``goal_rule`` (shared: ``"heading+sooner"`` or ``"heading"``, see
     :mod:`~uavchaos.planning.fleet.shared`);
+    ``lane_windows``: ``"scaled"`` (default) gives a vehicle flying a part a planner
+    window (``block_steps``) scaled to the part's size, :func:`lane_block_steps`;
+    ``"fixed"`` keeps the config's for every vehicle (the shared strategy's vehicles fly
+    the whole region and keep it either way).
     errors name ``fleet.<option>``; a deconfliction policy the strategy cannot guarantee
     (``horizontal`` with ``shared``) raises naming ``deconfliction.policy``.
     """
@@ -255,9 +280,14 @@ class FleetPlanner:
         strategy: str = _STRATEGY_DEFAULTS["strategy"],
         goal_radius_m: float | str = _STRATEGY_DEFAULTS["goal_radius_m"],
         goal_rule: str = _STRATEGY_DEFAULTS["goal_rule"],
+        lane_windows: str = "scaled",
         **darp_options: object,
     ) -> None:
         specs = list(vehicles)
+        if lane_windows not in LANE_WINDOWS:
+            raise InvalidInputError(
+                "lane_windows", f"must be one of {', '.join(LANE_WINDOWS)}, got {lane_windows!r}"
+            )
         if not 1 <= len(specs) <= MAX_VEHICLES:
             raise InvalidInputError("vehicles", f"must be 1 to {MAX_VEHICLES}, got {len(specs)}")
         for k, s in enumerate(specs):
@@ -347,9 +377,18 @@ class FleetPlanner:
                 "the target or separation, set max_time_s, or use layers)",
             )
         self.lanes: list[_Lane] = []
+        #: ``"scaled"`` (default): a vehicle flying a part has its planner window scaled to
+        #: the part (:func:`lane_block_steps`); ``"fixed"``: every vehicle has the config's
+        self.lane_windows = lane_windows
+        area_m2 = float(env.free_geometry.area)
         for k, s in enumerate(specs):
             part_env = layout.envs[k]
-            cfg = dataclasses.replace(self.config, seed=vehicle_seed(self.config.seed, k))
+            steps = self.config.block_steps
+            if lane_windows == "scaled" and not self.shared_map:
+                steps = lane_block_steps(steps, float(part_env.free_geometry.area), area_m2)
+            cfg = dataclasses.replace(
+                self.config, seed=vehicle_seed(self.config.seed, k), block_steps=steps
+            )
             planner = make_planner(part_env, self.vehicles_flown[k], s.sensor, cfg, lane_stop)
             self.lanes.append(_Lane(k, planner, CoverageGrid(part_env, s.sensor)))
         #: shared strategy: the goal board and each vehicle's view of the combined map

@@ -1,0 +1,76 @@
+"""Fleet planner: each vehicle's planner window follows its part (``lane_windows``)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from uavchaos.errors import InvalidInputError
+from uavchaos.planning.environment import get_preset
+from uavchaos.planning.fleet import FleetPlanner, VehicleSpec, spread_starts_ne
+from uavchaos.planning.fleet.planner import lane_block_steps
+from uavchaos.planning.planner import PlannerConfig
+from uavchaos.planning.types import Sensor, StopCondition, Vehicle
+
+#: the fastest chaotic planner at drone speed (bench flight's "rays (1000 legs, 64 chaotic
+#: headings)"), spelled out so this test does not depend on the bench's table
+RAYS = {
+    "system": "arnold",
+    "index": 3,
+    "transit": "logistic",
+    "c": 1.0,
+    "block_steps": 301,
+    "techniques": ("orientation", "rays"),
+}
+
+
+def _fleet(count: int, seed: int = 1, *, config: dict | None = None, **kw) -> FleetPlanner:
+    env = get_preset("50m-0obs")
+    vehicle = Vehicle(speed_mps=5.0, model="multicopter")
+    specs = [
+        VehicleSpec(vehicle, Sensor(range_m=1.0), s) for s in spread_starts_ne(env, count, 3.0)
+    ]
+    cfg = PlannerConfig(seed=seed, **(config if config is not None else RAYS))
+    return FleetPlanner(env, specs, cfg, StopCondition(target_coverage=0.9), **kw)
+
+
+def test_lane_block_steps_follow_the_linear_size():
+    assert lane_block_steps(301, 100.0, 100.0) == 301  # the whole area: the config's
+    assert lane_block_steps(301, 120.0, 100.0) == 301  # never longer
+    assert lane_block_steps(1000, 25.0, 100.0) == 500  # a quarter of the area: half
+    assert lane_block_steps(301, 100.0 / 8, 100.0) == round(301 / math.sqrt(8))
+    assert lane_block_steps(5, 1e-6, 100.0) == 1  # at least one sample
+
+
+def test_partition_vehicles_get_their_part_s_window_shared_and_fixed_keep_it():
+    fp = _fleet(4)
+    area = fp.env.free_geometry.area
+    for lane, part in zip(fp.planners, fp.parts, strict=True):
+        share = part.area / area
+        assert 0.2 < share < 0.3  # about a quarter each
+        assert lane.config.block_steps == lane_block_steps(301, lane.env.free_geometry.area, area)
+        assert abs(lane.config.block_steps - 301 * math.sqrt(share)) <= 1
+    assert [p.config.block_steps for p in _fleet(4, lane_windows="fixed").planners] == [301] * 4
+    assert [p.config.block_steps for p in _fleet(3, strategy="shared").planners] == [301] * 3
+    assert [p.config.block_steps for p in _fleet(1).planners] == [301]  # one vehicle: unchanged
+    with pytest.raises(InvalidInputError) as e:
+        _fleet(2, lane_windows="part")
+    assert e.value.field == "lane_windows"
+
+
+def test_scaled_windows_reach_90_sooner_at_drone_speed():
+    # docs/fleet.md "Where the fleet's time goes": with the whole area's window a vehicle
+    # flies the chaotic flow in its small part far longer (and slower) than it would in
+    # the whole area; seeds 1..3, every one faster, and the median
+    times = {}
+    for windows in ("scaled", "fixed"):
+        times[windows] = []
+        for seed in (1, 2, 3):
+            fp = _fleet(4, seed, lane_windows=windows)
+            for _ in fp.blocks():
+                pass
+            times[windows].append(fp.times_to_target[0.9])
+    assert all(s < f for s, f in zip(times["scaled"], times["fixed"], strict=True))
+    assert np.median(times["scaled"]) < 0.95 * np.median(times["fixed"])
