@@ -50,6 +50,13 @@ GOAL = ("field-500m", 10.0)
 RATE_HZ = 20.0
 PHYSICS_HZ = 50.0
 TELEMETRY_HZ = 10.0
+#: the learned intruder at drone speed (uavchaos.planning.intruder, docs/unpredictability.md):
+#: trained on the flown tracks of these seeds, scored on the held-out ones (as bench
+#: unpredictability), every flight ending at 90 % reported coverage or this long
+INTRUDER_SPEED_MPS = 10.0
+INTRUDER_TRAIN_SEEDS = tuple(range(11, 22))
+INTRUDER_TEST_SEEDS = tuple(range(1, 11))
+INTRUDER_CAP_S = 3000.0
 
 
 def field_environment(name: str) -> Any:
@@ -60,9 +67,19 @@ def field_environment(name: str) -> Any:
     return get_preset(name)
 
 
+#: the rows of the ``unpredictability`` levels (uavchaos.planning.levels): fast is the rays
+#: row (its options exactly), balanced and high have rows of their own
+LEVEL_ROWS: dict[str, str] = {
+    "fast": "rays (1000 legs, 64 chaotic headings)",
+    "balanced": "level balanced (rays; legs <= 8 s)",
+    "high": "level high (rays; legs <= 10 s; picks >= 60 deg apart)",
+}
+
+
 def planner_specs() -> dict[str, dict[str, Any]]:
     """The planners flown (chaotic options as in ``bench thesis`` / ``bench baselines``)."""
     from uavchaos.bench.thesis import BEST_CHASE, chase
+    from uavchaos.planning.levels import LEVELS
 
     base = {"system": "arnold", "index": 3}
     hybrid = {**base, "transit": "logistic", "c": 1.0, "block_steps": 301}
@@ -80,10 +97,12 @@ def planner_specs() -> dict[str, dict[str, Any]]:
             "extra": chase(1000, frontier_size_power=0.0, frontier_min_cells=1),
             "min_goal_cells": 2.5,
         },
-        # ours for multicopters: straight legs, the best of 64 chaotic headings each
-        "rays (1000 legs, 64 chaotic headings)": {
-            **hybrid, "techniques": ("orientation", "rays"), "extra": {},
-        },
+        # ours for multicopters: straight legs, the best of 64 chaotic headings each; the
+        # `unpredictability` level fast (uavchaos.planning.levels), option for option
+        "rays (1000 legs, 64 chaotic headings)": {**LEVELS["fast"]},
+        # the other two levels: shorter legs, picks apart (docs/unpredictability.md)
+        LEVEL_ROWS["balanced"]: {**LEVELS["balanced"]},
+        LEVEL_ROWS["high"]: {**LEVELS["high"]},
         "boustrophedon sweep": {"baseline": "boustrophedon"},
         "random walk": {"baseline": "random"},
     }  # fmt: skip
@@ -278,6 +297,118 @@ def _samples(planner: Any):
         yield from block.samples()
 
 
+#: (field, planner, speed, training seeds, test seeds)
+IntruderJob = tuple[str, str, float, tuple[int, ...], tuple[int, ...]]
+
+
+def intruder_one(job: IntruderJob) -> dict[str, Any]:
+    """One (field, planner, speed): the learned intruder trained on the flown tracks
+    (reported positions) of the training seeds and scored on the test seeds' (in a
+    worker). The flights are ``run_one``'s, ending at 90 % reported coverage or after
+    ``INTRUDER_CAP_S``."""
+    from uavchaos.planning.intruder import Track, learned_intruder_score
+    from uavchaos.planning.types import Sensor, StopCondition, Vehicle
+
+    field_name, planner_name, speed, train, test = job
+    t0 = time.perf_counter()
+    env = field_environment(field_name)
+    rng, model = FIELDS[field_name]
+    sensor = Sensor(range_m=rng, model=model)  # type: ignore[arg-type]
+    spec = planner_specs()[planner_name]
+    vehicle = Vehicle(speed_mps=speed, model="multicopter")
+    stop = StopCondition(None, max_time_s=400_000.0 / speed)
+    tracks: dict[int, Track] = {}
+    for seed in (*train, *test):
+        flyer = _make(env, vehicle, sensor, spec, seed, stop)
+        flown = simulate_flight(_samples(flyer), env, sensor, max_time_s=INTRUDER_CAP_S)
+        tracks[seed] = Track(flown.t_s, flown.north_m, flown.east_m)
+    score = learned_intruder_score(lambda s: tracks[s], env, sensor, train, test)
+    return {
+        "score": score.as_dict(),
+        "flight_s": float(np.median([tracks[s].t_s[-1] for s in test])),
+        "wall_s": time.perf_counter() - t0,
+    }
+
+
+def _intruder_key(job: IntruderJob) -> str:
+    f, name, v, train, test = job
+    return f"{f}|{name}|{v:g}|{train[0]}-{train[-1]}|{test[0]}-{test[-1]}"
+
+
+def run_intruder(jobs: Sequence[IntruderJob], workers: int, cache: Path | None,
+                 no_run: bool = False) -> dict[str, Any]:  # fmt: skip
+    done: dict[str, Any] = {}
+    if cache is not None and cache.exists():
+        with open(cache, "rb") as fh:
+            done = pickle.load(fh)
+    todo = [j for j in jobs if _intruder_key(j) not in done]
+    if todo and not no_run:
+        print(f"flight bench, learned intruder: {len(todo)} rows to do", flush=True)
+        with ProcessPoolExecutor(max_workers=max(1, workers)) as ex:
+            for job, res in zip(todo, ex.map(intruder_one, todo), strict=True):
+                done[_intruder_key(job)] = res
+                if cache is not None:
+                    cache.parent.mkdir(parents=True, exist_ok=True)
+                    with open(cache, "wb") as fh:
+                        pickle.dump(done, fh)
+                h30 = next(h for h in res["score"]["horizons"] if h["horizon_s"] == 30.0)
+                print(f"  {_intruder_key(job)}: 30 s error/stay {h30['error_over_stay']:.2f}"
+                      f" ({res['wall_s']:.0f} s)", flush=True)  # fmt: skip
+    return {_intruder_key(j): done[_intruder_key(j)] for j in jobs if _intruder_key(j) in done}
+
+
+def intruder_report(results: dict[str, FlightRun], scores: dict[str, Any],
+                    jobs: Sequence[IntruderJob]) -> str:  # fmt: skip
+    """The learned intruder beside the flown time, per (field, planner) at the speed."""
+    if not jobs:
+        return ""
+    header = ["field", "planner", "flown t90 (s) median [IQR]", "x sweep's flown t90",
+              "learned 10 / 30 / 60 s error (m)", "stay 30 s (m)", "30 s error / stay",
+              "10 / 60 s error / stay", "stronger learner (30 s)",
+              "flight (s, median)"]  # fmt: skip
+    rows = []
+    worst: dict[str, tuple[float, float]] = {}
+    speed = jobs[0][2]
+    for job in jobs:
+        f, name, v, train, test = job
+        res = scores.get(_intruder_key(job))
+        if res is None:
+            continue
+        by_h = {h["horizon_s"]: h for h in res["score"]["horizons"]}
+        flown = _med([r.flown_t90_s for r in _runs(results, f, name, v)])
+        sweep = _med([r.flown_t90_s for r in _runs(results, f, "boustrophedon sweep", v)])
+        x = flown[0] / sweep[0] if math.isfinite(flown[0]) and sweep[0] > 0 else math.inf
+        r30 = float(by_h[30.0]["error_over_stay"])
+        rows.append([
+            f, name, _fmt(flown), f"{x:.2f}" if math.isfinite(x) else "-",
+            " / ".join(f"{by_h[h]['error_m']:.1f}" for h in (10.0, 30.0, 60.0)),
+            f"{by_h[30.0]['stay_m']:.1f}", f"**{r30:.2f}**",
+            f"{by_h[10.0]['error_over_stay']:.2f} / {by_h[60.0]['error_over_stay']:.2f}",
+            by_h[30.0]["learner"], f"{res['flight_s']:,.0f}",
+        ])  # fmt: skip
+        w = worst.get(name, (0.0, math.inf))
+        worst[name] = (max(w[0], x), min(w[1], r30))
+    train, test = jobs[0][3], jobs[0][4]
+    lines = [
+        f"- {name}: worst {w[0]:.2f} x the sweep's flown time, worst 30 s error / stay {w[1]:.2f}"
+        for name, w in worst.items()
+        if "baseline" not in planner_specs()[name]
+    ]
+    return (
+        f"## The learned intruder at {speed:g} m/s\n\n"
+        "The learned intruder of `bench unpredictability` (`uavchaos.planning.intruder`, "
+        "docs/unpredictability.md), here on the **flown** tracks (the reported positions at "
+        f"{TELEMETRY_HZ:g} Hz) of the multicopter flights above: trained on seeds "
+        f"{train[0]}..{train[-1]} ({len(train)} flights), scored on the held-out seeds "
+        f"{test[0]}..{test[-1]} ({len(test)} flights) that it never saw; every flight ends at "
+        f"90 % reported coverage or after {INTRUDER_CAP_S:,.0f} s. The coverage map it "
+        "replays uses the field's sensor (cells of 1, 4 and 10 m). *x sweep's flown t90*: "
+        "the flown time to 90 % (the table above) over the sweep's. Cached in "
+        "`out/bench_cache/flight_intruder.pkl`.\n\n"
+        "Worst over the fields:\n\n" + "\n".join(lines) + "\n\n" + md_table(header, rows) + "\n"
+    )
+
+
 # ---------------------------------------------------------------------------- report
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seeds", type=int, default=5, help="named seeds 1..N")
@@ -288,6 +419,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cache", default="out/bench_cache/flight.pkl", help="'' to disable")
     p.add_argument("--no-run", action="store_true", help="report from the cache only")
     p.add_argument("--skip-speed", action="store_true", help="skip the planning-speed check")
+    p.add_argument(
+        "--intruder-planners",
+        default="all",
+        help="planners scored by the learned intruder at --intruder-speed ('' none, or all)",
+    )
+    p.add_argument("--intruder-speed", type=float, default=INTRUDER_SPEED_MPS)
+    p.add_argument("--intruder-train-seeds", type=int, default=len(INTRUDER_TRAIN_SEEDS),
+                   help="training flights: seeds 11..10+N")  # fmt: skip
+    p.add_argument("--intruder-test-seeds", type=int, default=len(INTRUDER_TEST_SEEDS),
+                   help="held-out flights: seeds 1..N (N <= 10)")  # fmt: skip
+    p.add_argument("--intruder-cache", default="out/bench_cache/flight_intruder.pkl",
+                   help="'' to disable")  # fmt: skip
     p.add_argument(
         "--mavlink-check",
         action="store_true",
@@ -342,7 +485,9 @@ def _fmt(m: tuple[float, float, float]) -> str:
 
 
 def report(results: dict[str, FlightRun], seeds: int, fields: Sequence[str],
-           speeds: Sequence[float], planners: Sequence[str], elapsed_s: float) -> str:  # fmt: skip
+           speeds: Sequence[float], planners: Sequence[str], elapsed_s: float,
+           intruder: tuple[Sequence[str], float, Sequence[int], Sequence[int]] | None = None,
+           ) -> str:  # fmt: skip
     header = [
         "field", "v (m/s)", "planner", "flown t90 (s) median [IQR]", "flown / ideal",
         "planned t90 (s)", "unicycle ideal t90 (s)", "max excursion (m)", "mean speed (m/s)",
@@ -416,6 +561,13 @@ def report(results: dict[str, FlightRun], seeds: int, fields: Sequence[str],
         f"uavchaos bench flight --seeds {seeds} --fields {','.join(fields)} "
         f"--speeds {','.join(f'{v:g}' for v in speeds)}"
     )
+    if intruder is not None:
+        inames, ispeed, train, test = intruder
+        which = "all" if list(inames) == list(planners) else ",".join(inames)
+        cmd += (
+            f" --intruder-planners '{which}' --intruder-speed {ispeed:g} "
+            f"--intruder-train-seeds {len(train)} --intruder-test-seeds {len(test)}"
+        )
     return (
         "# Flown coverage at drone speeds\n\n"
         f"Machine: {machine_line()}. Command: `{cmd}` ({elapsed_s / 60:.1f} min for the runs "
@@ -445,6 +597,22 @@ def report(results: dict[str, FlightRun], seeds: int, fields: Sequence[str],
     )
 
 
+def _names(text: str, specs: dict[str, Any]) -> list[str]:
+    """Planner names from a comma list (a name may hold a comma: ``chase, 30 legs``)."""
+    from uavchaos.cli import CLIError
+
+    out: list[str] = []
+    part = ""
+    for tok in text.split(","):
+        part = f"{part},{tok}" if part else tok.strip()
+        if part in specs:
+            out.append(part)
+            part = ""
+    if part:
+        raise CLIError(f"unknown planner {part!r}; one of {', '.join(specs)}")
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     fields = [f for f in args.fields.split(",") if f]
@@ -454,18 +622,42 @@ def run(args: argparse.Namespace) -> int:
 
             raise CLIError(f"unknown field {f!r}; one of {', '.join(FIELDS)}")
     speeds = [float(v) for v in args.speeds.split(",") if v]
-    names = list(planner_specs()) if args.planners == "all" else args.planners.split(",")
+    specs = planner_specs()
+    names = list(specs) if args.planners == "all" else _names(args.planners, specs)
     jobs = [(f, p, v, s, False) for f in fields for v in speeds for p in names
             for s in range(1, args.seeds + 1)]  # fmt: skip
+    inames = [] if not args.intruder_planners else (
+        names if args.intruder_planners == "all" else _names(args.intruder_planners, specs)
+    )  # fmt: skip
+    if inames and not (2 <= args.intruder_train_seeds and 1 <= args.intruder_test_seeds <= 10):
+        from uavchaos.cli import CLIError
+
+        raise CLIError("need --intruder-train-seeds >= 2 and 1 <= --intruder-test-seeds <= 10")
+    train = tuple(range(11, 11 + args.intruder_train_seeds))
+    test = tuple(range(1, 1 + args.intruder_test_seeds))
+    ijobs = [(f, n, args.intruder_speed, train, test) for f in fields for n in inames]
+    # the intruder's table reads the flown times at its speed (and the sweep's)
+    ispeed = [] if args.intruder_speed in speeds or not inames else [args.intruder_speed]
+    jobs += [(f, p, v, s, False) for f in fields for v in ispeed
+             for p in dict.fromkeys([*inames, "boustrophedon sweep"])
+             for s in range(1, args.seeds + 1)]  # fmt: skip
     cache = Path(args.cache) if args.cache else None
     results = run_jobs(jobs, args.workers, cache, args.no_run)
-    md = report(results, args.seeds, fields, speeds, names, time.perf_counter() - t0)
+    icache = Path(args.intruder_cache) if args.intruder_cache else None
+    scores = run_intruder(ijobs, args.workers, icache, args.no_run)
+    md = report(results, args.seeds, fields, speeds, names, time.perf_counter() - t0,
+                intruder=(inames, args.intruder_speed, train, test))  # fmt: skip
     figs = figures(fields, speeds, names, results)
     md += "\n" + "\n".join(f"![{c}]({p})" for p, c in figs) + "\n"
+    if ijobs:
+        md += "\n" + intruder_report(results, scores, ijobs)
     if not args.skip_speed:
         md += "\n" + speed_check() + "\n"
     if args.mavlink_check:
         md += "\n" + mavlink_check() + "\n"
+    if args.skip_speed or args.mavlink_check:
+        flags = " --skip-speed" * args.skip_speed + " --mavlink-check" * args.mavlink_check
+        md = md.replace("`uavchaos bench flight ", f"`uavchaos bench flight{flags} ", 1)
     RESULTS_DIR.mkdir(parents=True, exist_ok=True)
     out = RESULTS_DIR / "flight.md"
     out.write_text(md)

@@ -91,6 +91,77 @@ def planner_specs() -> dict[str, dict[str, Any]]:
     }  # fmt: skip
 
 
+def _same(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    """The same planner configuration (PlannerConfig equality: declared defaults filled)."""
+    from uavchaos.planning.planner import PlannerConfig
+
+    if "baseline" in a or "baseline" in b:
+        return a.get("baseline") == b.get("baseline")
+    a, b = dict(a), dict(b)
+    for d in (a, b):
+        d["techniques"] = tuple(d.get("techniques", ()))
+    return PlannerConfig(**a) == PlannerConfig(**b)
+
+
+def cross_specs() -> list[tuple[str, str, str, dict[str, Any]]]:
+    """Every planner row of docs/results/baselines.md and thesis.md on the 50 m presets
+    (the thesis' robot, as here): (report, row, preset, planner options), the options
+    read from ``bench baselines`` / ``bench thesis`` (``bench.thesis``'s specs)."""
+    from uavchaos.bench import thesis as th
+
+    base = planner_specs()
+    out: list[tuple[str, str, str, dict[str, Any]]] = []
+    for preset in PRESETS_50:
+        for row in ("boustrophedon sweep", "random walk", "Levy walk", "standard Arnold",
+                    "thesis hybrid", "chase (30 legs)", "best chase (1000 legs)"):  # fmt: skip
+            out.append(("baselines.md", row, preset, base[row]))
+    for i, row in enumerate(th.read_table3()):
+        if row["area_m"] != "50":
+            continue
+        spec = th.row_spec(i, row)
+        tech = row["techniques"]
+        label = f"Table 3: {row['system']} {tech}, index {row['initial_index']}"
+        label += f", c={row['c']}" if row["c"] else ""
+        out.append(("thesis.md", label, spec.preset, dict(spec.cfg)))
+    for spec in th.arnold_ours_specs():
+        label = ("ours: free-centroid, c=1, ni=501" if spec.key.startswith("ours-fc")
+                 else "ours: frontier chase 5 legs")  # fmt: skip
+        out.append(("thesis.md", f"50 m hybrids, {label}", spec.preset, dict(spec.cfg)))
+    for idea, _, spec in th.idea_specs():
+        cfg = {"baseline": spec.baseline} if spec.baseline else dict(spec.cfg)
+        out.append(("thesis.md", f"past the thesis: {idea}", spec.preset, cfg))
+    for col, spec in th.table2_specs(1e-2, th.LORENZ_CAP_S).items():
+        out.append(("thesis.md", f"Table 2: {col.removesuffix('_s')}", spec.preset,
+                    dict(spec.cfg)))  # fmt: skip
+    spec = th.lorenz_ours_spec(1e-2, th.LORENZ_CAP_S)
+    out.append(("thesis.md", "Table 2: Lorenz-Henon, ours (frontier chase, 30 legs)",
+                spec.preset, dict(spec.cfg)))  # fmt: skip
+    return out
+
+
+def all_specs() -> dict[str, dict[str, Any]]:
+    """The reported planners and, under its row's name, every configuration of
+    :func:`cross_specs` that is none of them."""
+    out = dict(planner_specs())
+    for _, name, _, cfg in cross_specs():
+        if not any(_same(cfg, c) for c in out.values()):
+            out.setdefault(name, cfg)
+    return out
+
+
+def cross_jobs(areas: Sequence[str]) -> list[tuple[str, str, str]]:
+    """(report, row, bench planner name) per :func:`cross_specs` row on ``areas``: the
+    reported planner of the same configuration where there is one."""
+    specs = all_specs()
+    out = []
+    for report_name, row, preset, cfg in cross_specs():
+        if preset not in areas:
+            continue
+        name = next(n for n, c in specs.items() if _same(cfg, c))
+        out.append((report_name, f"{preset}|{row}", name))
+    return out
+
+
 def _planner(env: Any, spec: dict[str, Any], seed: int, stop: Any) -> Any:
     from uavchaos.planning.baselines import make_baseline
     from uavchaos.planning.planner import PlannerConfig, make_planner
@@ -125,7 +196,7 @@ def run_one(job: tuple[str, str, tuple[int, ...], tuple[int, ...]]) -> Row:
     area, name, train, test = job
     t0 = time.perf_counter()
     env = environment(area)
-    spec = planner_specs()[name]
+    spec = all_specs()[name]
     stop = StopCondition(0.9, max_time_s=CAP_S)
     tracks: dict[int, Any] = {}
     t90: dict[int, float] = {}
@@ -152,6 +223,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--cache", default="out/bench_cache/unpredictability.pkl", help="'' off")
     p.add_argument("--no-run", action="store_true", help="report from the cache only")
+    p.add_argument(
+        "--no-cross",
+        action="store_true",
+        help="skip the rows of baselines.md / thesis.md that are none of the planners",
+    )
     p.add_argument("--out", default=str(RESULTS_DIR / "unpredictability.md"))
 
 
@@ -245,6 +321,43 @@ def report(rows: dict[str, Row], areas: Sequence[str], names: Sequence[str],
     )
 
 
+def cross_report(rows: dict[str, Row], cross: Sequence[tuple[str, str, str]]) -> str:
+    """The learned intruder on every planner row of baselines.md and thesis.md (50 m)."""
+    header = ["report", "row", "preset", "same configuration as", "t90 (s) median [IQR]",
+              "x sweep bound", "learned 30 s error / stay", "10 / 60 s error / stay",
+              "single-flight pattern 30 s (m)"]  # fmt: skip
+    body, missing = [], []
+    for report_name, key, name in cross:
+        preset, row = key.split("|", 1)
+        r = rows.get(f"{preset}|{name}")
+        if r is None:
+            missing.append(f"{report_name} {row} ({preset})")
+            continue
+        x = float(np.median(r.t90_s)) / r.bound_s
+        body.append([
+            report_name, row, preset, name if name != row else "-", _fmt_t(r.t90_s),
+            f"{x:.2f}" if math.isfinite(x) else "-", f"**{_ratio(r, 30.0):.2f}**",
+            f"{_ratio(r, 10.0):.2f} / {_ratio(r, 60.0):.2f}", f"{r.observers_m[2]:.1f}",
+        ])  # fmt: skip
+    text = (
+        "## The learned intruder on every planner row of baselines.md and thesis.md\n\n"
+        "Each planner row of [baselines.md](baselines.md) and [thesis.md](thesis.md) on the "
+        "50 m presets (the thesis' robot, 1 m/s, 1 m sensor: the robot of this bench), with "
+        "the options those benches run (`bench.thesis`'s specs), scored here by the learned "
+        "intruder: the same training (11..21) and held-out test seeds (1..10) as above. "
+        "*Same configuration as*: the row above that is this configuration option for option "
+        "(its cached result). t90 is over this bench's 10 test seeds (those reports use 20 "
+        "seeds, 1..20, so their medians differ a little) and capped at "
+        f"{CAP_S:,.0f} s (theirs: 60,000 s; Lorenz 300,000 s): a row not reaching 90 % "
+        "here is still scored on its capped flights. The 100 m and 200 m rows of those "
+        "reports are not scored: eleven training flights of 25,000-100,000 s each per row "
+        "are beyond this bench.\n\n" + md_table(header, body) + "\n"
+    )
+    if missing:
+        text += "\nNot computed yet: " + "; ".join(missing) + ".\n"
+    return text
+
+
 def figure(rows: dict[str, Row], areas: Sequence[str], names: Sequence[str], path: Path) -> None:
     import matplotlib
 
@@ -298,6 +411,11 @@ def run(args: argparse.Namespace) -> int:
     if set(train) & set(test):
         raise CLIError("training and test seeds overlap: use --test-seeds <= 10")
     jobs = [(a, n, train, test) for a in areas for n in names]
+    cross = [] if args.no_cross else cross_jobs(areas)
+    for _, key, n in cross:  # a row of baselines.md / thesis.md on its own preset
+        job = (key.split("|", 1)[0], n, train, test)
+        if job not in jobs:
+            jobs.append(job)
     cache = Path(args.cache) if args.cache else None
     done: dict[str, Row] = {}
     if cache is not None and cache.exists():
@@ -321,6 +439,8 @@ def run(args: argparse.Namespace) -> int:
     fig = RESULTS_DIR / "figures" / "unpredictability_frontier.png"
     figure(rows, areas, names, fig)
     md += "\n![speed against learnability](figures/unpredictability_frontier.png)\n"
+    if cross:
+        md += "\n" + cross_report(rows, cross)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(md)
