@@ -19,6 +19,7 @@ Definitions: docs/patrol.md; results: docs/results/fleet.md.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import pickle
 import time
@@ -369,6 +370,12 @@ def run_jobs(
                 run.planner = _RENAMED[p_]
                 done[f"{f_}|{_RENAMED[p_]}|{rest}"] = run
     todo = [j for j in jobs if _key(j) not in done]
+    # one vehicle flies the whole area: its window is the config's either way, so a
+    # fixed-window row at N = 1 is the scaled row's run (copied, not flown again)
+    alias = {_key(j): _scaled_twin(j) for j in todo if j[2] == 1 and j[1].endswith(FIXED)}
+    todo = [j for j in todo if _key(j) not in alias]
+    todo += [t for t in {_key(t): t for t in alias.values()}.values()
+             if _key(t) not in done and t not in todo]  # fmt: skip
     # the longest first (more vehicles, larger field), so the workers end together
     todo.sort(key=lambda j: (-j[2], j[0] != "field-500m"))
     if todo and not no_run:
@@ -388,7 +395,14 @@ def run_jobs(
         finally:
             if ex is not None:
                 ex.shutdown()
+    for key, twin in alias.items():
+        if _key(twin) in done:
+            done[key] = dataclasses.replace(done[_key(twin)], planner=key.split("|")[1])
     return {_key(j): done[_key(j)] for j in jobs if _key(j) in done}
+
+
+def _scaled_twin(job: tuple[str, str, int, int, float]) -> tuple[str, str, int, int, float]:
+    return (job[0], job[1].removesuffix(FIXED), *job[2:])  # type: ignore[return-value]
 
 
 def _q(vals: Sequence[float | None], inf_missing: bool = True) -> tuple[float, float, float]:
