@@ -29,7 +29,7 @@ def test_bench_fleet_smoke(tmp_path, monkeypatch, capsys):
     assert "P_D(30 s) mean / observing" in text and "Claim: the chaotic fleet" in text
     assert (tmp_path / "figures" / "fleet_t90.png").stat().st_size > 0
     assert (tmp_path / "figures" / "fleet_pd.png").stat().st_size > 0
-    assert "| 50m-0obs | rays partition, fixed windows | 2 |" in text
+    assert "| 50m-0obs | rays partition (fixed windows) | 2 |" in text
     assert "runs to do" in capsys.readouterr().out
 
 
@@ -63,3 +63,16 @@ def test_separation_counts_violations():
     layered = [close[0], (t, close[1][1], close[1][2], np.full(2, -5.0))]
     bad, closest, _ = bench.separation(layered, Deconfliction("layers"), [], [])
     assert bad == 0 and closest is None
+
+
+def test_bench_fleet_diagnose_reports_every_vehicle(monkeypatch, capsys):
+    monkeypatch.setattr(bench, "FIELDS", {"50m-0obs": (5.0, "thesis")})
+    assert main(["bench", "fleet", "--diagnose", "50m-0obs:2", "--seeds", "1", "--cache", ""]) == 0
+    text = capsys.readouterr().out
+    for row in ("rays partition", "rays partition (fixed windows)"):
+        assert f"### 50m-0obs, N = 2, {row}" in text
+    # two vehicles, each starting in its own part; the scaled window is shorter
+    assert text.count("| yes |") == 4
+    assert "| 0 | " in text and "| 1 | " in text and "| 301 |" in text
+    assert main(["bench", "fleet", "--diagnose", "50m-0obs:x", "--cache", ""]) == 2
+    assert "--diagnose" in capsys.readouterr().err

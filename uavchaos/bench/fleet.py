@@ -58,9 +58,14 @@ CHAOTIC: dict[str, str] = {
 #: the family the goal, the claim and the default strategy are judged on
 PRIMARY = "rays"
 #: suffix of a row whose vehicles keep the config's planner window (lane_windows="fixed")
-FIXED = ", fixed windows"
+FIXED = " (fixed windows)"
 #: cached rows of the earlier report (chase, before the window scaling) under their names
-_RENAMED = {"chaotic partition": "chase partition, fixed windows", "chaotic shared": "chase shared"}
+_RENAMED = {
+    "chaotic partition": "chase partition (fixed windows)",
+    "chaotic shared": "chase shared",
+    "chase partition, fixed windows": "chase partition (fixed windows)",
+    "rays partition, fixed windows": "rays partition (fixed windows)",
+}
 BASELINES = ("sweeps", "random walks")
 TOL_M = 1e-6
 
@@ -335,6 +340,137 @@ def run_one(job: tuple[str, str, int, int, float]) -> FleetRun:
     )  # fmt: skip
 
 
+# ------------------------------------------------------------------------ diagnosis
+def diagnose_run(field_name: str, planner: str, count: int, seed: int) -> dict[str, Any]:
+    """Where one chaotic fleet run's time goes, per vehicle (``--diagnose``): its part's
+    free area and planner window; how long it flies before it covers (climb: the plan
+    starts at its layer; the start is in its part); its first chaotic flow phase (until
+    the zoning criterion first hands over to the technique's legs) and the part coverage
+    then; its own time to 90 % of its part; the time it flies below half its speed
+    (turns and stops) before that. Flown until every part has 90 % (or a cap)."""
+    import shapely
+
+    parsed = parse_planner(planner)
+    if parsed is None:
+        raise ValueError(f"{planner!r} is not a chaotic row")
+    family, strategy, windows = parsed
+    env, sensor, fp = _setup(field_name, count, seed, strategy, None, family, windows)
+    phases: list[list[tuple[str, float]]] = [[] for _ in range(fp.size)]
+    for lane in fp.lanes:
+
+        def wrap(blocks: Iterator[Any], k: int = lane.k) -> Iterator[Any]:
+            for b in blocks:
+                if len(b):
+                    phases[k].append((b.phase, float(b.t_s[-1])))
+                yield b
+
+        lane.blocks = wrap(lane.blocks)
+    t90: list[float | None] = [None] * fp.size
+    slow = [0.0] * fp.size
+    last_t = [0.0] * fp.size
+    first_cover = [math.inf] * fp.size
+    combined = None
+    cap = None
+    for b in fp.blocks():
+        if combined is None:
+            hit = np.flatnonzero(b.coverage >= 0.9)
+            if hit.size:
+                combined = float(b.t_s[hit[0]])
+                cap = 4.0 * combined
+        for k in range(fp.size):
+            mine = b.vehicle == k
+            if not mine.any() or t90[k] is not None:
+                continue
+            t, cov = b.t_s[mine], b.part_coverage[mine]
+            speed = np.hypot(b.vn_mps[mine], b.ve_mps[mine]) if b.vn_mps is not None else None
+            dt = np.diff(np.concatenate(([last_t[k]], t)))
+            hit = np.flatnonzero(cov >= 0.9)
+            upto = hit[0] + 1 if hit.size else t.size
+            if speed is not None:
+                half = 0.5 * fp.vehicles_flown[k].speed_mps
+                slow[k] += float(dt[:upto][speed[:upto] < half].sum())
+            moved = np.flatnonzero(cov > cov[0] + 1e-12) if np.isinf(first_cover[k]) else []
+            if len(moved):
+                first_cover[k] = float(t[moved[0]])
+            if hit.size:
+                t90[k] = float(t[hit[0]])
+            last_t[k] = float(t[-1])
+        if all(x is not None for x in t90) or (cap is not None and b.t_s[-1] > cap):
+            break
+    area = float(env.free_geometry.area)
+    rows = []
+    for k, lane in enumerate(fp.lanes):
+        flow_end = next((t for ph, t in phases[k] if ph not in ("flow", "approach")), None)
+        flow_t = 0.0
+        for ph, t in phases[k]:
+            if ph not in ("flow", "approach"):
+                break
+            flow_t = t
+        start = fp.vehicles[k].start_ne
+        rows.append({
+            "vehicle": k,
+            "part_m2": float(lane.planner.env.free_geometry.area),
+            "share": float(lane.planner.env.free_geometry.area) / area,
+            "block_steps": int(lane.planner.config.block_steps),
+            "start_in_part": bool(shapely.covers(fp.parts[k], shapely.Point(start[1], start[0]))),
+            "first_cover_s": first_cover[k],
+            "flow_s": flow_t if flow_end is not None else None,
+            "t90_part_s": t90[k],
+            "slow_s": slow[k],
+        })  # fmt: skip
+    return {"t90_s": combined, "vehicles": rows}
+
+
+def diagnose(cases: Sequence[tuple[str, int]], names: Sequence[str], seeds: int) -> str:
+    """The ``--diagnose`` report (markdown): per case and row, every vehicle of seed 1,
+    then the combined time to 90 % and the medians over seeds 1..``seeds``."""
+    out = []
+    for field_name, count in cases:
+        for name in names:
+            runs = [diagnose_run(field_name, name, count, s) for s in range(1, seeds + 1)]
+            rows = []
+            for v in runs[0]["vehicles"]:
+                t90 = v["t90_part_s"]
+                rows.append([v["vehicle"], f"{v['part_m2']:,.0f}", f"{v['share']:.3f}",
+                             v["block_steps"], "yes" if v["start_in_part"] else "no",
+                             f"{v['first_cover_s']:.1f}",
+                             "-" if v["flow_s"] is None else f"{v['flow_s']:.0f}",
+                             "-" if t90 is None else f"{t90:.0f}",
+                             f"{v['slow_s']:.0f}"])  # fmt: skip
+            t90s = [r["t90_s"] for r in runs]
+            own = [[v["t90_part_s"] or math.inf for v in r["vehicles"]] for r in runs]
+            flows = [[v["flow_s"] or 0.0 for v in r["vehicles"]] for r in runs]
+            slows = [[v["slow_s"] for v in r["vehicles"]] for r in runs]
+            out += [
+                f"### {field_name}, N = {count}, {name}",
+                "",
+                md_table(
+                    [
+                        "vehicle",
+                        "part free m^2",
+                        "share",
+                        "window (samples)",
+                        "start in part",
+                        "first new cell (s)",
+                        "first flow phase (s)",
+                        "own 90 % (s)",
+                        "below half speed before (s)",
+                    ],
+                    rows,
+                ),  # fmt: skip
+                "",
+                f"Seed 1: combined time to 90 % {t90s[0] or math.inf:,.0f} s; own 90 % from "
+                f"{min(own[0]):,.0f} to {max(own[0]):,.0f} s. Seeds 1..{seeds}: combined "
+                f"{_fmt(_q(t90s))} s; per run, the vehicles' median first flow phase "
+                f"{_fmt(_q([float(np.median(f)) for f in flows]))} s, the slowest part's "
+                f"own 90 % {_fmt(_q([max(o) for o in own]))} s over the fastest's "
+                f"{_fmt(_q([min(o) for o in own]))} s, median time below half speed "
+                f"{_fmt(_q([float(np.median(x)) for x in slows]))} s.",
+                "",
+            ]
+    return "\n".join(out)
+
+
 # --------------------------------------------------------------------------- report
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seeds", type=int, default=5, help="named seeds 1..N")
@@ -347,6 +483,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cache", default="out/bench_cache/fleet.pkl", help="'' to disable")
     p.add_argument("--no-run", action="store_true", help="report from the cache only")
     p.add_argument("--out", default=str(RESULTS_DIR / "fleet.md"), help="report file")
+    p.add_argument("--diagnose", default="", metavar="FIELD:N,...",
+                   help="print where the chaotic rows' time goes, per vehicle, for these "
+                   "(field, N) cases (seeds 1..--seeds; rows: --planners, default rays "
+                   "partition and rays partition, fixed windows) instead of the bench")  # fmt: skip
 
 
 def _key(job: tuple[str, str, int, int, float]) -> str:
@@ -452,6 +592,7 @@ def report(
     goal_rows = []
     better: dict[str, int] = {p: 0 for p in chaotic}
     tally: dict[str, list[int]] = {p: [0, 0] for p in names}  # goal met, cases (N > 1)
+    missed: list[str] = []  # the judged rows' misses
     for f in fields:
         for name in names:
             t1 = _q([r.first_lap_s for r in runs(f, name, 1)])[0] if 1 in counts else math.nan
@@ -466,6 +607,10 @@ def report(
                 if met != "-":
                     tally[name][0] += met == "met"
                     tally[name][1] += 1
+                    if met == "not met" and name in chaotic:
+                        over = 100 * (m[0] / bound - 1)
+                        missed.append(f"{name} {f} N={n}: {_fmt(m).split(' [')[0]} s "
+                                      f"against {bound:,.0f} s (+{over:.0f} %)")  # fmt: skip
                 speedup = t1 / m[0] if math.isfinite(m[0]) and math.isfinite(t1) else math.nan
                 rows.append([f, name, n, _fmt(m), f"{speedup:.2f}" if speedup == speedup else "-",
                              "-" if n == 1 or math.isnan(bound) else f"{bound:,.0f}", met,
@@ -630,6 +775,12 @@ def report(
         f"- Claim (chaotic fleet above the sweeps on the observing intruder's P_D({short} s)): "
         f"holds in {wins} of {total} (field, N, strategy) cases for the {PRIMARY} rows.",
     ]
+    if missed:
+        summary.append(
+            f"- Goal missed by the {PRIMARY} rows in: " + "; ".join(missed) + ". Why: docs/"
+            "fleet.md \"Where the fleet's time goes\" (a vehicle's legs in a part 1/N of the "
+            "area are shorter, and every leg starts and ends at rest)."
+        )
     if choice is not None:
         summary.append(
             f"- Default strategy by the bench: **{choice.removeprefix(f'{PRIMARY} ')}** (better in "
@@ -788,6 +939,19 @@ def run(args: argparse.Namespace) -> int:
     for name in names:
         if name not in known:
             raise CLIError(f"--planners: unknown planner {name!r}; one of {', '.join(known)}")
+    if args.diagnose:
+        cases = []
+        for item in (c for c in args.diagnose.split(",") if c):
+            f, _, n = item.partition(":")
+            if f not in FIELDS or not n.isdigit() or not 1 <= int(n) <= 64:
+                raise CLIError(f"--diagnose: expected FIELD:N (FIELD one of {', '.join(FIELDS)}, "
+                               f"N 1 to 64), got {item!r}")  # fmt: skip
+            cases.append((f, int(n)))
+        rows = [p for p in names if parse_planner(p) is not None]
+        if args.planners == "all":
+            rows = [f"{PRIMARY} partition", f"{PRIMARY} partition{FIXED}"]
+        print(diagnose(cases, rows, args.seeds), flush=True)
+        return 0
     jobs = [(f, p, n, s, float(args.window)) for f in fields for n in counts for p in names
             for s in range(1, args.seeds + 1)]  # fmt: skip
     cache = Path(args.cache) if args.cache else None
