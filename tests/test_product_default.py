@@ -132,3 +132,14 @@ def test_the_demo_mission_names_no_planner():
     assert set(planner) == {"seed"}
     body = MissionCreate.model_validate(mission_body(60.0))
     assert build_inputs(body, 7).config.unpredictability == PRODUCT
+
+
+def test_a_fleet_mission_naming_no_planner_flies_the_product_level(tmp_path):
+    with client(tmp_path) as c:
+        for strategy in ("partition", "shared"):
+            body = small_mission(
+                planner={"seed": 7}, vehicles=[{}, {}], fleet={"strategy": strategy}
+            )
+            done = wait_finished(c, create(c, body)["id"])
+            assert done["status"] == "completed", done
+            assert done["request"]["planner"]["unpredictability"] == PRODUCT
