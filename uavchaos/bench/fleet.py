@@ -346,8 +346,9 @@ def diagnose_run(field_name: str, planner: str, count: int, seed: int) -> dict[s
     free area and planner window; how long it flies before it covers (climb: the plan
     starts at its layer; the start is in its part); its first chaotic flow phase (until
     the zoning criterion first hands over to the technique's legs) and the part coverage
-    then; its own time to 90 % of its part; the time it flies below half its speed
-    (turns and stops) before that. Flown until every part has 90 % (or a cap)."""
+    then; its own time to 90 % of its part (or its part's coverage when the fleet's lap
+    ends: a patrol clears every grid at the fleet's 90 %); the time it flies below half
+    its speed (turns and stops) before that. Flown for the first lap."""
     import shapely
 
     parsed = parse_planner(planner)
@@ -369,33 +370,33 @@ def diagnose_run(field_name: str, planner: str, count: int, seed: int) -> dict[s
     slow = [0.0] * fp.size
     last_t = [0.0] * fp.size
     first_cover = [math.inf] * fp.size
+    part_cov = [0.0] * fp.size
     combined = None
-    cap = None
-    for b in fp.blocks():
-        if combined is None:
-            hit = np.flatnonzero(b.coverage >= 0.9)
-            if hit.size:
-                combined = float(b.t_s[hit[0]])
-                cap = 4.0 * combined
+    for b in fp.blocks():  # the first lap: the fleet's 90 %, then the grids are cleared
+        hit = np.flatnonzero(b.coverage >= 0.9)
+        if hit.size:
+            combined = float(b.t_s[hit[0]])
         for k in range(fp.size):
             mine = b.vehicle == k
             if not mine.any() or t90[k] is not None:
                 continue
             t, cov = b.t_s[mine], b.part_coverage[mine]
-            speed = np.hypot(b.vn_mps[mine], b.ve_mps[mine]) if b.vn_mps is not None else None
             dt = np.diff(np.concatenate(([last_t[k]], t)))
             hit = np.flatnonzero(cov >= 0.9)
             upto = hit[0] + 1 if hit.size else t.size
-            if speed is not None:
+            if b.vn_mps is not None:
+                speed = np.hypot(b.vn_mps[mine], b.ve_mps[mine])  # type: ignore[index]
                 half = 0.5 * fp.vehicles_flown[k].speed_mps
                 slow[k] += float(dt[:upto][speed[:upto] < half].sum())
-            moved = np.flatnonzero(cov > cov[0] + 1e-12) if np.isinf(first_cover[k]) else []
-            if len(moved):
-                first_cover[k] = float(t[moved[0]])
+            if np.isinf(first_cover[k]):
+                moved = np.flatnonzero(cov > cov[0] + 1e-12)
+                if moved.size:
+                    first_cover[k] = float(t[moved[0]])
             if hit.size:
                 t90[k] = float(t[hit[0]])
+            part_cov[k] = float(cov[upto - 1])
             last_t[k] = float(t[-1])
-        if all(x is not None for x in t90) or (cap is not None and b.t_s[-1] > cap):
+        if fp.lap > 0 or combined is not None and all(x is not None for x in t90):
             break
     area = float(env.free_geometry.area)
     rows = []
@@ -416,6 +417,7 @@ def diagnose_run(field_name: str, planner: str, count: int, seed: int) -> dict[s
             "first_cover_s": first_cover[k],
             "flow_s": flow_t if flow_end is not None else None,
             "t90_part_s": t90[k],
+            "part_coverage": part_cov[k],
             "slow_s": slow[k],
         })  # fmt: skip
     return {"t90_s": combined, "vehicles": rows}
@@ -435,10 +437,13 @@ def diagnose(cases: Sequence[tuple[str, int]], names: Sequence[str], seeds: int)
                              v["block_steps"], "yes" if v["start_in_part"] else "no",
                              f"{v['first_cover_s']:.1f}",
                              "-" if v["flow_s"] is None else f"{v['flow_s']:.0f}",
-                             "-" if t90 is None else f"{t90:.0f}",
+                             f"{v['part_coverage']:.2f} at the lap" if t90 is None
+                             else f"{t90:.0f}",
                              f"{v['slow_s']:.0f}"])  # fmt: skip
             t90s = [r["t90_s"] for r in runs]
             own = [[v["t90_part_s"] or math.inf for v in r["vehicles"]] for r in runs]
+            short = [sum(v["t90_part_s"] is None for v in r["vehicles"]) for r in runs]
+            low = [min(v["part_coverage"] for v in r["vehicles"]) for r in runs]
             flows = [[v["flow_s"] or 0.0 for v in r["vehicles"]] for r in runs]
             slows = [[v["slow_s"] for v in r["vehicles"]] for r in runs]
             out += [
@@ -459,12 +464,12 @@ def diagnose(cases: Sequence[tuple[str, int]], names: Sequence[str], seeds: int)
                     rows,
                 ),  # fmt: skip
                 "",
-                f"Seed 1: combined time to 90 % {t90s[0] or math.inf:,.0f} s; own 90 % from "
-                f"{min(own[0]):,.0f} to {max(own[0]):,.0f} s. Seeds 1..{seeds}: combined "
-                f"{_fmt(_q(t90s))} s; per run, the vehicles' median first flow phase "
-                f"{_fmt(_q([float(np.median(f)) for f in flows]))} s, the slowest part's "
-                f"own 90 % {_fmt(_q([max(o) for o in own]))} s over the fastest's "
-                f"{_fmt(_q([min(o) for o in own]))} s, median time below half speed "
+                f"Seed 1: combined time to 90 % {t90s[0] or math.inf:,.0f} s. Seeds "
+                f"1..{seeds}: combined {_fmt(_q(t90s))} s; per run, the vehicles' median "
+                f"first flow phase {_fmt(_q([float(np.median(f)) for f in flows]))} s, the "
+                f"fastest part's own 90 % {_fmt(_q([min(o) for o in own]))} s, parts short of "
+                f"90 % at the lap {_fmt(_q(short))} (the lowest at "
+                f"{_fmt(_q(low, False), 2)}), median time below half speed "
                 f"{_fmt(_q([float(np.median(x)) for x in slows]))} s.",
                 "",
             ]
