@@ -415,6 +415,7 @@ def diagnose_run(field_name: str, planner: str, count: int, seed: int) -> dict[s
             "block_steps": int(lane.planner.config.block_steps),
             "start_in_part": bool(shapely.covers(fp.parts[k], shapely.Point(start[1], start[0]))),
             "first_cover_s": first_cover[k],
+            # None: the flow lasted the whole lap
             "flow_s": flow_t if flow_end is not None else None,
             "t90_part_s": t90[k],
             "part_coverage": part_cov[k],
@@ -436,7 +437,7 @@ def diagnose(cases: Sequence[tuple[str, int]], names: Sequence[str], seeds: int)
                 rows.append([v["vehicle"], f"{v['part_m2']:,.0f}", f"{v['share']:.3f}",
                              v["block_steps"], "yes" if v["start_in_part"] else "no",
                              f"{v['first_cover_s']:.1f}",
-                             "-" if v["flow_s"] is None else f"{v['flow_s']:.0f}",
+                             "whole lap" if v["flow_s"] is None else f"{v['flow_s']:.0f}",
                              f"{v['part_coverage']:.2f} at the lap" if t90 is None
                              else f"{t90:.0f}",
                              f"{v['slow_s']:.0f}"])  # fmt: skip
@@ -444,7 +445,8 @@ def diagnose(cases: Sequence[tuple[str, int]], names: Sequence[str], seeds: int)
             own = [[v["t90_part_s"] or math.inf for v in r["vehicles"]] for r in runs]
             short = [sum(v["t90_part_s"] is None for v in r["vehicles"]) for r in runs]
             low = [min(v["part_coverage"] for v in r["vehicles"]) for r in runs]
-            flows = [[v["flow_s"] or 0.0 for v in r["vehicles"]] for r in runs]
+            flows = [[r["t90_s"] if v["flow_s"] is None else v["flow_s"] for v in r["vehicles"]]
+                     for r in runs]  # fmt: skip
             slows = [[v["slow_s"] for v in r["vehicles"]] for r in runs]
             out += [
                 f"### {field_name}, N = {count}, {name}",
@@ -466,7 +468,8 @@ def diagnose(cases: Sequence[tuple[str, int]], names: Sequence[str], seeds: int)
                 "",
                 f"Seed 1: combined time to 90 % {t90s[0] or math.inf:,.0f} s. Seeds "
                 f"1..{seeds}: combined {_fmt(_q(t90s))} s; per run, the vehicles' median "
-                f"first flow phase {_fmt(_q([float(np.median(f)) for f in flows]))} s, the "
+                f"first flow phase {_fmt(_q([float(np.median(f)) for f in flows]))} s (a flow "
+                "lasting the whole lap counted as the lap), the "
                 f"fastest part's own 90 % {_fmt(_q([min(o) for o in own]))} s, parts short of "
                 f"90 % at the lap {_fmt(_q(short))} (the lowest at "
                 f"{_fmt(_q(low, False), 2)}), median time below half speed "
