@@ -66,6 +66,10 @@ def mark_segment(x0, y0, x1, y1, covered, free, meta):
         i_end = int(math.floor(fx1))
         j_end = int(math.floor(fy1))
         new += _mark(covered, free, i, j, nx, ny)
+        if i == i_end and j == j_end:
+            # a step within one cell (most planner steps: 0.1 m in cells of >= 1 m): the
+            # traversal below would visit no further cell
+            return new
         dx = fx1 - fx0
         dy = fy1 - fy0
         step_i = 1 if dx > 0 else -1

@@ -18,7 +18,7 @@ from numba import njit
 from uavchaos.systems.dispatch import flow_rhs
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rk4_given_k1(sid, state, p, h, k1, out, k2, k3, k4, tmp):
     """RK4 step of size h reusing an already evaluated ``k1 = rhs(state)``."""
     n = state.shape[0]
@@ -42,25 +42,12 @@ def rk4_step(sid, state, p, h, out, k1, k2, k3, k4, tmp):
     _rk4_given_k1(sid, state, p, h, k1, out, k2, k3, k4, tmp)
 
 
-@njit(cache=True)
-def adaptive_step(sid, state, p, h, eps, h_min, work):
-    """One accepted step-doubling RK4 step; updates ``state`` in place.
-
-    ``work`` is a (9, n) scratch array; after the call ``work[1]`` holds the state at the
-    middle of the accepted step (used for the robot's heading quadrature). Returns
-    ``(h_taken, h_next)``. The full step and the first half step share their first stage
-    (11 right-hand sides per try). ``eps = inf`` turns error control off: the step is then
-    two fixed RK4 half-steps of ``h / 2`` (7 right-hand sides), the fixed-step integrator.
-    """
-    full = work[0]
-    half = work[1]
-    fine = work[2]
-    k1 = work[3]
-    k2 = work[4]
-    k3 = work[5]
-    k4 = work[6]
-    tmp = work[7]
-    k1b = work[8]
+@njit(cache=True, inline="always")
+def adaptive_step_into(sid, state, p, h, eps, h_min, full, half, fine, k1, k2, k3, k4, tmp, k1b):
+    """:func:`adaptive_step` on nine separate scratch vectors, inlined into its caller
+    (numba IR inlining): the planner's block loops call it with a constant ``sid``, so
+    LLVM folds the dispatch and inlines the flow's right-hand side into every stage.
+    ``half`` holds the state at the middle of the accepted step afterwards."""
     n = state.shape[0]
     flow_rhs(sid, state, p, k1)
     fixed = eps == np.inf
@@ -86,6 +73,22 @@ def adaptive_step(sid, state, p, h, eps, h_min, work):
     if not fixed and err < eps / 32.0:
         h_next = 2.0 * h
     return h, h_next
+
+
+@njit(cache=True)
+def adaptive_step(sid, state, p, h, eps, h_min, work):
+    """One accepted step-doubling RK4 step; updates ``state`` in place.
+
+    ``work`` is a (9, n) scratch array; after the call ``work[1]`` holds the state at the
+    middle of the accepted step (used for the robot's heading quadrature). Returns
+    ``(h_taken, h_next)``. The full step and the first half step share their first stage
+    (11 right-hand sides per try). ``eps = inf`` turns error control off: the step is then
+    two fixed RK4 half-steps of ``h / 2`` (7 right-hand sides), the fixed-step integrator.
+    """
+    return adaptive_step_into(
+        sid, state, p, h, eps, h_min, work[0], work[1], work[2], work[3], work[4], work[5],
+        work[6], work[7], work[8],
+    )  # fmt: skip
 
 
 @njit(cache=True)
@@ -116,12 +119,23 @@ def integrate_adaptive(sid, state0, p, t_end, dt0, eps, h_min):
     ys[0] = state0
     state = state0.copy()
     work = np.empty((9, n))
+    full = work[0]
+    half = work[1]
+    fine = work[2]
+    k1 = work[3]
+    k2 = work[4]
+    k3 = work[5]
+    k4 = work[6]
+    tmp = work[7]
+    k1b = work[8]
     t = 0.0
     h = dt0
     k = 1
     while t < t_end and k < cap:
         h = min(h, t_end - t, dt0)
-        taken, h = adaptive_step(sid, state, p, h, eps, h_min, work)
+        taken, h = adaptive_step_into(
+            sid, state, p, h, eps, h_min, full, half, fine, k1, k2, k3, k4, tmp, k1b
+        )
         t += taken
         ts[k] = t
         ys[k] = state

@@ -27,7 +27,7 @@ from uavchaos.errors import InvalidInputError
 from uavchaos.planning.coverage import CoverageGrid, time_to
 from uavchaos.planning.environment import Environment
 from uavchaos.planning.freespace import FreeSpace, build_free_space
-from uavchaos.planning.kernels import flow_block, map_block
+from uavchaos.planning.kernels import flow_block_for, map_block_for
 from uavchaos.planning.options import REGULAR_POLICIES, PlannerOptions, check_fields, defaults
 from uavchaos.planning.techniques.contract import PlannerView, Technique
 from uavchaos.planning.trajectory import TrajectoryShaper, record_times_to_target
@@ -355,8 +355,7 @@ class Planner:
             out_c,
         )
         if self.system_cls.kind == "flow":
-            n = flow_block(
-                flow_id(self.system_cls.name),
+            n = flow_block_for(flow_id(self.system_cls.name))(
                 *args,
                 self.hstate,
                 self.vehicle.speed_mps,
@@ -367,8 +366,7 @@ class Planner:
                 *common,
             )
         else:
-            n = map_block(
-                map_id(self.system_cls.name),
+            n = map_block_for(map_id(self.system_cls.name))(
                 *args,
                 float(self.config.map_sign),
                 self.vehicle.speed_mps,
