@@ -348,7 +348,8 @@ def diagnose_run(field_name: str, planner: str, count: int, seed: int) -> dict[s
     the zoning criterion first hands over to the technique's legs) and the part coverage
     then; its own time to 90 % of its part (or its part's coverage when the fleet's lap
     ends: a patrol clears every grid at the fleet's 90 %); the time it flies below half
-    its speed (turns and stops) before that. Flown for the first lap."""
+    its speed (turns and stops) before that and the median stretch it flies at half its
+    speed or more (between two slowdowns). Flown for the first lap."""
     import shapely
 
     parsed = parse_planner(planner)
@@ -371,6 +372,9 @@ def diagnose_run(field_name: str, planner: str, count: int, seed: int) -> dict[s
     last_t = [0.0] * fp.size
     first_cover = [math.inf] * fp.size
     part_cov = [0.0] * fp.size
+    stretches: list[list[float]] = [[] for _ in range(fp.size)]  # flown at >= half speed
+    run_m = [0.0] * fp.size
+    last_ne: list[tuple[float, float] | None] = [None] * fp.size
     combined = None
     for b in fp.blocks():  # the first lap: the fleet's 90 %, then the grids are cleared
         hit = np.flatnonzero(b.coverage >= 0.9)
@@ -388,6 +392,17 @@ def diagnose_run(field_name: str, planner: str, count: int, seed: int) -> dict[s
                 speed = np.hypot(b.vn_mps[mine], b.ve_mps[mine])  # type: ignore[index]
                 half = 0.5 * fp.vehicles_flown[k].speed_mps
                 slow[k] += float(dt[:upto][speed[:upto] < half].sum())
+                n_m, e_m = b.north_m[mine][:upto], b.east_m[mine][:upto]
+                prev = last_ne[k] or (float(n_m[0]), float(e_m[0]))
+                step = np.hypot(np.diff(np.concatenate(([prev[0]], n_m))),
+                                np.diff(np.concatenate(([prev[1]], e_m))))  # fmt: skip
+                for fast, d_m in zip(speed[:upto] >= half, step, strict=True):
+                    if fast:
+                        run_m[k] += float(d_m)
+                    elif run_m[k] > 0:
+                        stretches[k].append(run_m[k])
+                        run_m[k] = 0.0
+                last_ne[k] = (float(n_m[-1]), float(e_m[-1]))
             if np.isinf(first_cover[k]):
                 moved = np.flatnonzero(cov > cov[0] + 1e-12)
                 if moved.size:
@@ -420,6 +435,7 @@ def diagnose_run(field_name: str, planner: str, count: int, seed: int) -> dict[s
             "t90_part_s": t90[k],
             "part_coverage": part_cov[k],
             "slow_s": slow[k],
+            "stretch_m": float(np.median(stretches[k])) if stretches[k] else math.nan,
         })  # fmt: skip
     return {"t90_s": combined, "vehicles": rows}
 
@@ -440,7 +456,7 @@ def diagnose(cases: Sequence[tuple[str, int]], names: Sequence[str], seeds: int)
                              "whole lap" if v["flow_s"] is None else f"{v['flow_s']:.0f}",
                              f"{v['part_coverage']:.2f} at the lap" if t90 is None
                              else f"{t90:.0f}",
-                             f"{v['slow_s']:.0f}"])  # fmt: skip
+                             f"{v['slow_s']:.0f}", f"{v['stretch_m']:.0f}"])  # fmt: skip
             t90s = [r["t90_s"] for r in runs]
             own = [[v["t90_part_s"] or math.inf for v in r["vehicles"]] for r in runs]
             short = [sum(v["t90_part_s"] is None for v in r["vehicles"]) for r in runs]
@@ -448,6 +464,7 @@ def diagnose(cases: Sequence[tuple[str, int]], names: Sequence[str], seeds: int)
             flows = [[r["t90_s"] if v["flow_s"] is None else v["flow_s"] for v in r["vehicles"]]
                      for r in runs]  # fmt: skip
             slows = [[v["slow_s"] for v in r["vehicles"]] for r in runs]
+            legs = [[v["stretch_m"] for v in r["vehicles"]] for r in runs]
             out += [
                 f"### {field_name}, N = {count}, {name}",
                 "",
@@ -473,7 +490,8 @@ def diagnose(cases: Sequence[tuple[str, int]], names: Sequence[str], seeds: int)
                 f"fastest part's own 90 % {_fmt(_q([min(o) for o in own]))} s, parts short of "
                 f"90 % at the lap {_fmt(_q(short))} (the lowest at "
                 f"{_fmt(_q(low, False), 2)}), median time below half speed "
-                f"{_fmt(_q([float(np.median(x)) for x in slows]))} s.",
+                f"{_fmt(_q([float(np.median(x)) for x in slows]))} s, median stretch flown at "
+                f"half speed or more {_fmt(_q([float(np.nanmedian(x)) for x in legs]))} m.",
                 "",
             ]
     return "\n".join(out)
