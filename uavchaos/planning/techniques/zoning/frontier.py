@@ -14,7 +14,6 @@ from typing import Any, overload
 
 import numpy as np
 import shapely
-from scipy import ndimage
 
 from uavchaos.planning.techniques.zoning.frontier_kernel import (
     _best_cell_per_label,
@@ -66,9 +65,17 @@ class _LocalGrid:
         self.covered = np.zeros_like(unc)
 
 
+def _ndimage() -> Any:
+    # scipy.ndimage costs ~0.3 s to import: loaded on first use, not when the technique
+    # registry is loaded (every PlannerConfig validation, a plain `uavchaos plan` too)
+    from scipy import ndimage
+
+    return ndimage
+
+
 def label_uncovered(grid: Any) -> tuple[np.ndarray, int]:
     """Connected regions (8-neighbour) of the uncovered free cells."""
-    return ndimage.label(grid.free & ~grid.covered, structure=_EIGHT)
+    return _ndimage().label(grid.free & ~grid.covered, structure=_EIGHT)
 
 
 def _window_span(grid: Any, x: float, y: float, window_m: float) -> tuple[int, int, int, int]:
@@ -147,14 +154,14 @@ def rank_regions(
             return local
         labels = None  # nothing uncovered nearby: look at the whole map
     if labels is None:
-        labels = ndimage.label(unc, structure=_EIGHT)
+        labels = _ndimage().label(unc, structure=_EIGHT)
     labels, n = labels
     if n == 0:
         return []
     sizes = np.bincount(labels.ravel(), minlength=n + 1)
     flat_l = labels.ravel()
     if goal == "deepest":
-        key = -ndimage.distance_transform_edt(unc).ravel()
+        key = -_ndimage().distance_transform_edt(unc).ravel()
         valid = (flat_l > 0) & inside & (key < 0) & unc.ravel()
     else:
         dist = np.hypot(ex - x, ny - y)
