@@ -171,3 +171,19 @@ def test_one_loop_per_system_compiled_once_and_unknown_ids_refused():
         flow_block_for(len(FLOW_IDS))
     with pytest.raises(ValueError, match="no registered map"):
         map_block_for(-1)
+
+
+def test_chaos_check_is_memoised_per_exact_start_state():
+    from uavchaos.systems import get_system
+    from uavchaos.systems.chaos import _largest_memo, is_chaotic, largest_lyapunov
+
+    cls = get_system("arnold")
+    s = np.array(cls.initial_state, float) + np.array([0.0123, -0.045, 0.078])
+    first = is_chaotic(cls, s)
+    hits = _largest_memo.cache_info().hits
+    assert is_chaotic(cls, s.copy()) is first and _largest_memo.cache_info().hits == hits + 1
+    lle = largest_lyapunov(cls, s, t_s=100.0, dt_s=0.01, transient_s=100.0)
+    assert first is (lle > 0.01)  # the memo holds the same exponent the check computed
+    assert is_chaotic(cls, s, threshold=lle + 1.0) is False  # threshold applied per call
+    is_chaotic(cls, s + 1e-12)  # another state: computed, not a hit
+    assert _largest_memo.cache_info().hits == hits + 2

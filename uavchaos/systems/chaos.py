@@ -23,6 +23,7 @@ References: G. Benettin, L. Galgani, A. Giorgilli & J.-M. Strelcyn (1980), Mecca
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping, Sequence
 
@@ -379,12 +380,22 @@ def is_chaotic(
     maps: ``t_s`` iterations (default 5 000) after as many. The transient equal to the
     measuring window makes sub-exponential (e.g. linear, from shear on a KAM torus)
     tangent growth count at most ``ln 2 / t_s``. False for a diverging orbit. About
-    1-10 ms after numba compilation.
+    1-10 ms after numba compilation (flows ~30 ms); the exponent is memoised per exact
+    start state and parameters, so a process planning the same seeds again (tuning
+    trials, benches, the service) computes it once.
     """
-    if system_cls.kind == "flow":
-        t = 100.0 if t_s is None else float(t_s)
-        lle = largest_lyapunov(system_cls, state0, params, t_s=t, dt_s=0.01, transient_s=t)
-    else:
-        t = 5_000.0 if t_s is None else float(t_s)
-        lle = largest_lyapunov(system_cls, state0, params, t_s=t, transient_s=t)
+    flow = system_cls.kind == "flow"
+    t = (100.0 if flow else 5_000.0) if t_s is None else float(t_s)
+    s0, p, dt, n_tr, n = _validate(system_cls, state0, params, t, 0.01 if flow else None, t)
+    lle = _largest_memo(system_cls, s0.tobytes(), p.tobytes(), dt, n_tr, n)
     return bool(math.isfinite(lle) and lle > float(threshold))
+
+
+@functools.lru_cache(maxsize=4096)
+def _largest_memo(
+    cls: type[DynamicalSystem], s0: bytes, p: bytes, dt: float, n_tr: int, n: int
+) -> float:
+    """:func:`largest_lyapunov` of validated inputs (float64 bytes), memoised."""
+    s0_a = np.frombuffer(s0, dtype=np.float64).copy()
+    p_a = np.frombuffer(p, dtype=np.float64).copy()
+    return float(_exponents(cls, s0_a, p_a, 1, dt, n_tr, n)[0])
