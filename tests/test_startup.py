@@ -42,3 +42,32 @@ def test_plain_plan_imports_only_what_it_runs():
     loaded |= {m for m in modules if m.startswith(("uavchaos.tuning", "uavchaos.cli.fly"))}
     assert not loaded
     assert "uavchaos.planning.techniques.zoning.frontier" in modules  # registry still loaded
+
+
+def test_bench_tuning_speed_only_needs_the_cached_studies(tmp_path):
+    from uavchaos.cli import main
+
+    missing = tmp_path / "none.json"
+    assert main(["bench", "tuning", "--speed-only", "--cache", str(missing)]) == 2
+    empty = tmp_path / "empty.json"
+    empty.write_text("{}")
+    assert main(["bench", "tuning", "--speed-only", "--cache", str(empty)]) == 2
+
+
+def test_bench_tuning_speed_text_renders_old_and_new_measurements():
+    from uavchaos.bench.tuning import PHASES_HEADER, SPEED_HEADER, _speed_text
+
+    old = _speed_text([["200m-0obs, 4 m", "1.03 s", "2.87 s"]])
+    assert "| 200m-0obs, 4 m | 1.03 s | 2.87 s |" in old and "Median of 3" in old
+    new = _speed_text(
+        {
+            "rows": [["200m-0obs, 4 m", "366,411", "0.45 s", "0.50 s", "1.50 s", "1.40 s"]],
+            "phases": [["plan", "0.400", "the compiled loop"]],
+            "pieces": [["mirror", "0.060", "164 ns"]],
+            "load": [0.5, 1.25],
+        }
+    )
+    assert "| " + " | ".join(SPEED_HEADER) + " |" in new
+    assert "| " + " | ".join(PHASES_HEADER) + " |" in new
+    assert "| 200m-0obs, 4 m | 366,411 | 0.45 s | 0.50 s | 1.50 s | 1.40 s |" in new
+    assert "Load average 0.5 before and 1.2 after" in new

@@ -62,6 +62,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--section", default="tuning", help="section of docs/results/tuning.md")
     p.add_argument("--skip-throughput", action="store_true")
+    p.add_argument(
+        "--speed-only",
+        action="store_true",
+        help="measure only the planner speed (issue 15 item 4) again and rewrite the "
+        "report from the cached studies (--cache), the other figures unchanged",
+    )
     p.add_argument("--cache", default="out/bench_cache/tuning.json", help="'' to disable")
 
 
@@ -237,39 +243,244 @@ def throughput(workers: int, trials: int = 8) -> float:
     return res.trials_per_s
 
 
-def planner_speed() -> list[list[str]]:
-    """Issue 15 item 4: the standard planner on 200m-0obs to 90 % (seed None, sensor
-    4 m), in this process (after a warm-up) and as a fresh ``uavchaos plan`` process."""
+SPEED_PRESETS = (("200m-0obs", 4.0), ("50m-0obs", 1.0))
+SPEED_REPEATS = 5
+SPEED_HEADER = [
+    "standard Arnold to 90 %",
+    "samples",
+    "planning CPU",
+    "planning wall",
+    "fresh `uavchaos plan` wall",
+    "fresh CPU",
+]
+PHASES_HEADER = ["fresh `uavchaos plan` (200m-0obs, 4 m), phase", "CPU s", "what"]
+PIECES_HEADER = ["piece of the compiled loop (200m-0obs, 4 m)", "CPU s", "per sample"]
+
+# A fresh process timing the phases of ``uavchaos plan`` (CPU time, cumulative marks)
+_PHASES_SCRIPT = """
+import json, sys, time
+c = [time.process_time()]
+from uavchaos.cli import build_parser
+from uavchaos.cli import plan as P
+args = build_parser("plan").parse_args(["plan", *sys.argv[1:]])
+c.append(time.process_time())
+env = P.build_environment(args)
+vehicle, sensor, config, stop = P.value_types(args)
+c.append(time.process_time())
+from numba.core.registry import cpu_target
+cpu_target.target_context.refresh()  # what numba's first dispatch (a cache load) does
+c.append(time.process_time())
+from uavchaos.planning.planner import make_planner
+planner = make_planner(env, vehicle, sensor, config, stop)
+c.append(time.process_time())
+n = sum(len(b) for b in planner.blocks())
+c.append(time.process_time())
+print(json.dumps({"marks": c, "samples": n}))
+"""
+_PHASES = (
+    ("imports, option declarations, parser", "numpy, pydantic models, the plan flags"),
+    ("environment and option values", "shapely, numba's import, the technique registry"),
+    ("numba's first dispatch", "target context set-up; imports scipy.linalg (BLAS check)"),
+    ("planner set-up", "cached kernels loaded, chaos check, free region, grid"),
+    ("plan", "the compiled loop and the blocks"),
+)
+
+
+def _cpu_children() -> float:
+    import resource
+
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
+def planner_speed() -> dict[str, Any]:
+    """Issue 15 item 4: the standard planner to 90 % (seed None), in this process after
+    a warm-up (CPU and wall time) and as a fresh ``uavchaos plan`` process (wall, and the
+    child's CPU time); then where a fresh 200m-0obs plan spends its time (phases) and
+    the pieces of the compiled loop timed alone. Medians of :data:`SPEED_REPEATS`."""
+    import os
+
     from uavchaos.planning.environment import get_preset
     from uavchaos.planning.planner import Planner, PlannerConfig
     from uavchaos.planning.types import Sensor, StopCondition
 
+    load = [os.getloadavg()[0]]
     rows = []
-    for preset, sensing in (("200m-0obs", 4.0), ("50m-0obs", 1.0)):
+    for preset, sensing in SPEED_PRESETS:
 
-        def once(preset: str = preset, sensing: float = sensing) -> float:
-            t0 = time.perf_counter()
-            Planner(
+        def once(preset: str = preset, sensing: float = sensing) -> tuple[float, float, int]:
+            c0, t0 = time.process_time(), time.perf_counter()
+            res = Planner(
                 get_preset(preset),
                 sensor=Sensor(range_m=sensing),
                 config=PlannerConfig(),
                 stop=StopCondition(target_coverage=0.9, max_time_s=1e6),
             ).run()
-            return time.perf_counter() - t0
+            return time.process_time() - c0, time.perf_counter() - t0, len(res.t_s)
 
         once()
-        plan_s = statistics.median(once() for _ in range(3))
+        warm = [once() for _ in range(SPEED_REPEATS)]
         cmd = [sys.executable, "-m", "uavchaos", "plan", "--preset", preset]
         cmd += ["--sensing-range", str(sensing), "--quiet"]
-        walls = []
-        for _ in range(3):
-            t0 = time.perf_counter()
+        walls, cpus = [], []
+        for _ in range(SPEED_REPEATS):
+            c0, t0 = _cpu_children(), time.perf_counter()
             subprocess.run(cmd, check=True, capture_output=True)
             walls.append(time.perf_counter() - t0)
+            cpus.append(_cpu_children() - c0)
+        med = statistics.median
         rows.append(
-            [f"{preset}, {sensing:g} m", f"{plan_s:.2f} s", f"{statistics.median(walls):.2f} s"]
+            [
+                f"{preset}, {sensing:g} m",
+                f"{warm[0][2]:,}",
+                f"{med(w[0] for w in warm):.2f} s",
+                f"{med(w[1] for w in warm):.2f} s",
+                f"{med(walls):.2f} s",
+                f"{med(cpus):.2f} s",
+            ]
         )
+    phases = _fresh_phases()
+    pieces = _loop_pieces()
+    load.append(os.getloadavg()[0])
+    return {"rows": rows, "phases": phases, "pieces": pieces, "load": load}
+
+
+def _fresh_phases() -> list[list[str]]:
+    """Median CPU time of each phase of a fresh plan (200m-0obs, 4 m), in a child."""
+    cmd = [sys.executable, "-c", _PHASES_SCRIPT, "--preset", "200m-0obs"]
+    cmd += ["--sensing-range", "4", "--quiet"]
+    runs = []
+    for _ in range(SPEED_REPEATS):
+        out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+        marks = json.loads(out.strip().splitlines()[-1])["marks"]
+        runs.append([b - a for a, b in zip(marks, marks[1:], strict=False)])
+    out_rows = []
+    for k, (name, what) in enumerate(_PHASES):
+        out_rows.append([name, f"{statistics.median(r[k] for r in runs):.3f}", what])
+    total = statistics.median(sum(r) for r in runs)
+    out_rows.append(["total after the interpreter's start", f"{total:.3f}", ""])
+    return out_rows
+
+
+def _loop_pieces() -> list[list[str]]:
+    """The compiled loop's pieces timed alone over the 200m-0obs plan's samples: the
+    step-doubling RK4 of Arnold (as specialised in ``kernels.flow_block_for``), the
+    libm floor under it (35 sin/cos pairs per accepted step: 11 right-hand sides of 3
+    pairs, 2 pairs for the heading), mirror mapping and coverage marking of the plan's
+    own steps."""
+    import math
+
+    from numba import njit
+
+    from uavchaos.planning.coverage import mark_segment
+    from uavchaos.planning.environment import get_preset
+    from uavchaos.planning.freespace import mirror_move
+    from uavchaos.planning.integrate import adaptive_step_into
+    from uavchaos.planning.planner import Planner, PlannerConfig
+    from uavchaos.planning.types import Sensor, StopCondition
+    from uavchaos.systems.dispatch import FLOW_IDS
+
+    arnold = FLOW_IDS["arnold"]  # a closure constant, as in kernels.flow_block_for
+
+    @njit(cache=False)
+    def rk(state, p, n, eps, h_min, dt0):  # pragma: no cover - compiled
+        d = state.shape[0]
+        a = [np.empty(d) for _ in range(9)]
+        h = dt0
+        t = 0.0
+        for _ in range(n):
+            taken, h = adaptive_step_into(
+                arnold, state, p, min(h, dt0), eps, h_min, a[0], a[1], a[2], a[3], a[4], a[5],
+                a[6], a[7], a[8],
+            )  # fmt: skip
+            t += taken
+        return t
+
+    @njit(cache=False)
+    def trig(n):  # pragma: no cover - compiled
+        acc = 0.0
+        for k in range(n):
+            q = 1e-7 * k
+            acc += math.sin(q + acc * 1e-300) * math.cos(q + acc * 1e-300)
+        return acc
+
+    @njit(cache=False)
+    def mirror(x, y, M, edges, bstart, bidx, bmeta):  # pragma: no cover - compiled
+        acc = 0.0
+        for k in range(x.shape[0] - 1):
+            nx, _ = mirror_move(
+                x[k], y[k], x[k + 1] - x[k], y[k + 1] - y[k], M, edges, bstart, bidx, bmeta
+            )
+            acc += nx
+        return acc
+
+    @njit(cache=False)
+    def mark(x, y, covered, free, meta):  # pragma: no cover - compiled
+        acc = 0
+        for k in range(x.shape[0] - 1):
+            acc += mark_segment(x[k], y[k], x[k + 1], y[k + 1], covered, free, meta)
+        return acc
+
+    planner = Planner(
+        get_preset("200m-0obs"),
+        sensor=Sensor(range_m=4.0),
+        config=PlannerConfig(),
+        stop=StopCondition(target_coverage=0.9, max_time_s=1e6),
+    )
+    res = planner.run()
+    x, y = res.east_m, res.north_m
+    n = len(x) - 1
+    cfg, g, fs = planner.config, planner.grid, planner.free_space
+    state0 = planner.initial_state
+    jobs = {
+        "step-doubling RK4 (Arnold, 11 right-hand sides per step)": lambda: rk(
+            state0.copy(), planner.params, n, cfg.eps, cfg.h_min_s, cfg.dt_s
+        ),
+        "libm floor under it: 35 sin/cos pairs per step": lambda: trig(35 * n),
+        "mirror mapping (`mirror_move`)": lambda: mirror(x, y, np.eye(2), *fs.arrays),
+        "coverage marking (`mark_segment`)": lambda: mark(
+            x, y, np.zeros_like(g.covered), g.free, g.meta
+        ),
+    }
+    rows = []
+    for name, job in jobs.items():
+        job()  # compile
+        ts = []
+        for _ in range(SPEED_REPEATS):
+            c0 = time.process_time()
+            job()
+            ts.append(time.process_time() - c0)
+        t = statistics.median(ts)
+        rows.append([name, f"{t:.3f}", f"{1e9 * t / n:,.0f} ns"])
     return rows
+
+
+def _speed_text(speed: Any) -> str:
+    """The "Planner speed" subsection from the measured figures."""
+    if isinstance(speed, list):  # an older cache: planning and fresh wall time only
+        return (
+            "### Planner speed (issue 15 item 4)\n\n"
+            + md_table(["standard Arnold to 90 %", "planning", "fresh `uavchaos plan`"], speed)
+            + "\n\nMedian of 3 (planning after a warm-up run in the same process). "
+            'Not changed here: see docs/tuning.md, "Planning throughput".'
+        )
+    lo, hi = speed["load"]
+    return (
+        "### Planner speed (issue 15 item 4)\n\n"
+        + md_table(SPEED_HEADER, speed["rows"])
+        + f"\n\nMedian of {SPEED_REPEATS}; planning: in this process after a warm-up run "
+        "(the chaos check of the start state is then memoised, about 0.03 s of a first "
+        "plan); fresh: a new `uavchaos plan --quiet` process each time, its wall time and "
+        "its CPU time (user + sys). Goals (issue 15): planning <= 0.5 s, a fresh process "
+        f"<= 1.5 s. Load average {lo:.1f} before and {hi:.1f} after measuring (the 2 cores "
+        "are shared: wall time above CPU time is waiting for a core).\n\n"
+        + md_table(PHASES_HEADER, speed["phases"])
+        + "\n\n"
+        + md_table(PIECES_HEADER, speed["pieces"])
+        + "\n\nHow the loop was made faster and why the samples stay identical: "
+        'docs/tuning.md, "Planning throughput". `uavchaos bench tuning --speed-only` '
+        "measures this subsection again and leaves the rest of the report as it is."
+    )
 
 
 # ------------------------------------------------------------------------ the report
@@ -430,6 +641,8 @@ def report(results: dict[str, dict[str, Any]], args: argparse.Namespace, extra: 
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.speed_only:
+        return _speed_only(args)
     from uavchaos.tuning.executor import open_executor
 
     presets = PRESETS if args.presets == "all" else [p.strip() for p in args.presets.split(",")]
@@ -462,7 +675,6 @@ def run(args: argparse.Namespace) -> int:
                 held.update(held_out(pool, preset, missing, seeds))
                 if cache_path is not None:
                     cache_path.write_text(json.dumps(results, indent=1))
-    extra = []
     measured = results.get("_measured")
     if measured is None and not args.skip_throughput:
         measured = {
@@ -472,6 +684,30 @@ def run(args: argparse.Namespace) -> int:
         results["_measured"] = measured
         if cache_path is not None:
             cache_path.write_text(json.dumps(results, indent=1))
+    _write_report(results, args)
+    return 0
+
+
+def _speed_only(args: argparse.Namespace) -> int:
+    """``--speed-only``: measure the planner speed again into the cached results and
+    rewrite the report (every other figure comes from the cache, unchanged)."""
+    from uavchaos.errors import InvalidInputError
+
+    cache_path = Path(args.cache) if args.cache else None
+    if cache_path is None or not cache_path.exists():
+        raise InvalidInputError("--speed-only", f"needs the cached studies ({args.cache!r})")
+    results = json.loads(cache_path.read_text())
+    if "rates" not in results.get("_measured", {}):
+        raise InvalidInputError("--speed-only", f"{cache_path} holds no trials per second")
+    results["_measured"]["speed"] = planner_speed()
+    cache_path.write_text(json.dumps(results, indent=1))
+    _write_report(results, args)
+    return 0
+
+
+def _write_report(results: dict[str, Any], args: argparse.Namespace) -> None:
+    extra = []
+    measured = results.get("_measured")
     if measured is not None:
         rates = {int(w): v for w, v in measured["rates"].items()}
         extra.append(
@@ -484,15 +720,7 @@ def run(args: argparse.Namespace) -> int:
             "trial is as slow as its slowest seed in the batch, so 2 workers give less than "
             "twice the rate."
         )
-        extra.append(
-            "### Planner speed (issue 15 item 4)\n\n"
-            + md_table(
-                ["standard Arnold to 90 %", "planning", "fresh `uavchaos plan`"], measured["speed"]
-            )  # fmt: skip
-            + "\n\nMedian of 3 (planning after a warm-up run in the same process). "
-            'Not changed here: see docs/tuning.md, "Planning throughput".'
-        )
+        extra.append(_speed_text(measured["speed"]))
     text = report(results, args, "\n\n".join(extra))
     write_section("tuning.md", args.section, text, title="Tuning: the thesis' future work")
     print(f"wrote {RESULTS_DIR / 'tuning.md'}", flush=True)
-    return 0
