@@ -808,10 +808,17 @@ def report(
             "area are shorter, and every leg starts and ends at rest)."
         )
     if choice is not None:
+        from uavchaos.planning.options import FleetOptions, defaults
+
+        shipped = defaults(FleetOptions)["strategy"]
+        picked = strategy_of(choice)
         summary.append(
-            f"- Default strategy by the bench: **{choice.removeprefix(f'{PRIMARY} ')}** (better in "
-            'most (field, N, figure) cases; see "Choosing the default strategy").'
-        )
+            f"- Default strategy by the bench: **{picked}** (better in most (field, N, figure) "
+            'cases; see "Choosing the default strategy"). The library\'s default '
+            f"(`FleetOptions.strategy`) is **{shipped}**"
+            + ("." if picked == shipped else
+               ': not changed with this report (docs/fleet.md, "What is still missing").')
+        )  # fmt: skip
     at = lines.index("## Separation")
     lines[at:at] = [*summary, ""]
     return "\n".join(lines)
