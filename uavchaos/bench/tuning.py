@@ -364,7 +364,8 @@ def _fresh_phases() -> list[list[str]]:
 
 def _loop_pieces() -> list[list[str]]:
     """The compiled loop's pieces timed alone over the 200m-0obs plan's samples: the
-    step-doubling RK4 of Arnold (as specialised in ``kernels.flow_block_for``), the
+    step-doubling RK4 of Arnold (as specialised in ``kernels.flow_block_for``, and as
+    the generic loop called it before: id an argument, one (9, n) scratch array), the
     libm floor under it (35 sin/cos pairs per accepted step: 11 right-hand sides of 3
     pairs, 2 pairs for the heading), mirror mapping and coverage marking of the plan's
     own steps."""
@@ -375,7 +376,7 @@ def _loop_pieces() -> list[list[str]]:
     from uavchaos.planning.coverage import mark_segment
     from uavchaos.planning.environment import get_preset
     from uavchaos.planning.freespace import mirror_move
-    from uavchaos.planning.integrate import adaptive_step_into
+    from uavchaos.planning.integrate import adaptive_step, adaptive_step_into
     from uavchaos.planning.planner import Planner, PlannerConfig
     from uavchaos.planning.types import Sensor, StopCondition
     from uavchaos.systems.dispatch import FLOW_IDS
@@ -393,6 +394,16 @@ def _loop_pieces() -> list[list[str]]:
                 arnold, state, p, min(h, dt0), eps, h_min, a[0], a[1], a[2], a[3], a[4], a[5],
                 a[6], a[7], a[8],
             )  # fmt: skip
+            t += taken
+        return t
+
+    @njit(cache=False)
+    def rk_generic(sid, state, p, n, eps, h_min, dt0):  # pragma: no cover - compiled
+        work = np.empty((9, state.shape[0]))
+        h = dt0
+        t = 0.0
+        for _ in range(n):
+            taken, h = adaptive_step(sid, state, p, min(h, dt0), eps, h_min, work)
             t += taken
         return t
 
@@ -435,6 +446,9 @@ def _loop_pieces() -> list[list[str]]:
     jobs = {
         "step-doubling RK4 (Arnold, 11 right-hand sides per step)": lambda: rk(
             state0.copy(), planner.params, n, cfg.eps, cfg.h_min_s, cfg.dt_s
+        ),
+        "the same, generic (the id an argument: the loop before issue 15 item 4)": lambda: (
+            rk_generic(arnold, state0.copy(), planner.params, n, cfg.eps, cfg.h_min_s, cfg.dt_s)
         ),
         "libm floor under it: 35 sin/cos pairs per step": lambda: trig(35 * n),
         "mirror mapping (`mirror_move`)": lambda: mirror(x, y, np.eye(2), *fs.arrays),
