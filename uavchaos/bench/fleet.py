@@ -563,7 +563,9 @@ def run_jobs(
                 ex.shutdown()
     for key, twin in alias.items():
         if _key(twin) in done:
-            done[key] = dataclasses.replace(done[_key(twin)], planner=key.split("|")[1])
+            done[key] = dataclasses.replace(
+                done[_key(twin)], planner=key.split("|")[1], extra={"copy_of": _key(twin)}
+            )
     return {_key(j): done[_key(j)] for j in jobs if _key(j) in done}
 
 
@@ -691,7 +693,8 @@ def report(
                     wins += ch[0] > sw[0]
                 claim.append([f, n, p, f"{ch[0]:.3f}", f"{sw[0]:.3f}",
                               "yes" if ch[0] > sw[0] else "no"])  # fmt: skip
-    all_runs = list(results.values())
+    # a fixed-window row at N = 1 is its scaled row's run (run_jobs): counted once
+    all_runs = [r for r in results.values() if "copy_of" not in r.extra]
     violations = sum(r.violations for r in all_runs)
     rule_ok = all(r.start_rule_ok for r in all_runs)
     closest = [r.min_horizontal_m for r in all_runs if r.min_horizontal_m is not None]
