@@ -15,8 +15,8 @@ inlined by numba (``adaptive_step_into``) and works on nine separate scratch vec
 allocated once per block. This halves the time per sample of the single loop that took
 the id as an argument (docs/tuning.md, "Planning throughput"); the floating-point
 operations and their order are the same, so the samples are byte-identical. numba caches
-each system's loop on disk (the closure's id is part of the cache key); a system's first
-plan compiles its loop once (a few seconds).
+each system's loop on disk under the system's name (:func:`_cached`); a system's first
+plan on a machine compiles its loop once (a few seconds).
 
 The two loops repeat their last few lines (mirror move, coverage mark, record) on
 purpose: this loop is the planner's hot path.
@@ -34,7 +34,21 @@ from numba import njit
 from uavchaos.planning.coverage import mark_segment
 from uavchaos.planning.freespace import mirror_move
 from uavchaos.planning.integrate import adaptive_step_into
-from uavchaos.systems.dispatch import FLOW_IDS, MAP_IDS, map_step
+from uavchaos.systems.dispatch import FLOW_IDS, FLOW_NAMES, MAP_IDS, MAP_NAMES, map_step
+
+
+def _cached(loop: Any, system: str) -> Any:
+    """``njit(cache=True)`` of one system's loop under a name of its own.
+
+    numba keeps one on-disk index per function name and first line; the loops of all
+    systems would share one, and two processes compiling two systems at once (pytest
+    workers, tuning workers) could each pick the same free data file for their entry,
+    leaving one system's index entry pointing at the other's machine code. With the
+    system in the name each system has its own index and data files, and concurrent
+    writers of one system write the same code.
+    """
+    loop.__qualname__ = f"{loop.__qualname__}_{system.replace('-', '_')}"
+    return njit(cache=True)(loop)
 
 
 @functools.cache
@@ -50,7 +64,6 @@ def flow_block_for(sid: int) -> Any:
     if sid not in FLOW_IDS.values():
         raise ValueError(f"no registered flow has id {sid!r}")
 
-    @njit(cache=True)
     def flow_block(
         state,
         p,
@@ -127,7 +140,7 @@ def flow_block_for(sid: int) -> Any:
         hstate[0] = h
         return n_steps
 
-    return flow_block
+    return _cached(flow_block, FLOW_NAMES[sid])
 
 
 @functools.cache
@@ -143,7 +156,6 @@ def map_block_for(sid: int) -> Any:
     if sid not in MAP_IDS.values():
         raise ValueError(f"no registered map has id {sid!r}")
 
-    @njit(cache=True)
     def map_block(
         state,
         p,
@@ -197,7 +209,7 @@ def map_block_for(sid: int) -> Any:
             out_cov[k] = counter[0] / free_total
         return n_steps
 
-    return map_block
+    return _cached(map_block, MAP_NAMES[sid])
 
 
 def flow_block(sid: int, *args: Any) -> int:
