@@ -68,6 +68,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="measure only the planner speed (issue 15 item 4) again and rewrite the "
         "report from the cached studies (--cache), the other figures unchanged",
     )
+    p.add_argument(
+        "--against",
+        metavar="REV",
+        default=None,
+        help="with the speed: also measure git revision REV's uavchaos/ in the same run "
+        "(before/after under the same load, and whether the samples are identical)",
+    )
     p.add_argument("--cache", default="out/bench_cache/tuning.json", help="'' to disable")
 
 
@@ -293,11 +300,13 @@ def _cpu_children() -> float:
     return ru.ru_utime + ru.ru_stime
 
 
-def planner_speed() -> dict[str, Any]:
+def planner_speed(against: str | None = None) -> dict[str, Any]:
     """Issue 15 item 4: the standard planner to 90 % (seed None), in this process after
     a warm-up (CPU and wall time) and as a fresh ``uavchaos plan`` process (wall, and the
     child's CPU time); then where a fresh 200m-0obs plan spends its time (phases) and
-    the pieces of the compiled loop timed alone. Medians of :data:`SPEED_REPEATS`."""
+    the pieces of the compiled loop timed alone. Medians of :data:`SPEED_REPEATS`.
+    ``against``: a git revision whose ``uavchaos/`` is measured in the same run,
+    interleaved with this tree (:func:`_before_after`)."""
     import os
 
     from uavchaos.planning.environment import get_preset
@@ -341,8 +350,101 @@ def planner_speed() -> dict[str, Any]:
         )
     phases = _fresh_phases()
     pieces = _loop_pieces()
+    out = {"rows": rows, "phases": phases, "pieces": pieces}
+    if against is not None:
+        out["against"] = _before_after(against)
     load.append(os.getloadavg()[0])
-    return {"rows": rows, "phases": phases, "pieces": pieces, "load": load}
+    out["load"] = load
+    return out
+
+
+# A child timing warm plans of 200m-0obs (CPU, after a warm-up) and hashing the samples
+_WARM_SCRIPT = """
+import hashlib, json, time
+from uavchaos.planning.environment import get_preset
+from uavchaos.planning.planner import Planner, PlannerConfig
+from uavchaos.planning.types import Sensor, StopCondition
+def once():
+    c = time.process_time()
+    r = Planner(get_preset("200m-0obs"), sensor=Sensor(range_m=4.0), config=PlannerConfig(),
+                stop=StopCondition(target_coverage=0.9, max_time_s=1e6)).run()
+    return time.process_time() - c, r
+once()
+cpu, r = min((once() for _ in range(3)), key=lambda x: x[0])
+h = hashlib.sha256(b"".join(a.tobytes() for a in (r.t_s, r.north_m, r.east_m, r.coverage)))
+print(json.dumps({"cpu": cpu, "sha": h.hexdigest(), "samples": len(r.t_s)}))
+"""
+
+
+def _before_after(rev: str) -> dict[str, Any]:
+    """``uavchaos/`` of git revision ``rev`` (``git archive``, its own numba cache) against
+    this tree, same run, alternating: the warm plan's CPU time (best of 3 after a warm-up,
+    in a child), a fresh ``uavchaos plan``'s wall and CPU time, and whether the two trees'
+    samples are identical (sha256 of the samples)."""
+    import io
+    import os
+    import tarfile
+    import tempfile
+
+    repo = Path(__file__).resolve().parents[2]
+    tar = subprocess.run(
+        ["git", "archive", rev, "uavchaos"], cwd=repo, check=True, capture_output=True
+    ).stdout
+    with tempfile.TemporaryDirectory(prefix="uavchaos-before-") as tmp:
+        with tarfile.open(fileobj=io.BytesIO(tar)) as tf:
+            tf.extractall(tmp, filter="data")
+        envs = {
+            "before": dict(os.environ, PYTHONPATH=tmp, NUMBA_CACHE_DIR=f"{tmp}/numba"),
+            "after": dict(os.environ, PYTHONPATH=str(repo)),
+        }
+        cmd = [sys.executable, "-m", "uavchaos", "plan", "--preset", "200m-0obs"]
+        cmd += ["--sensing-range", "4", "--quiet"]
+        got: dict[str, dict[str, list[Any]]] = {
+            k: {"warm": [], "wall": [], "cpu": [], "sha": []} for k in envs
+        }
+
+        # the working directory comes first on a child's sys.path: each tree's own
+        cwd = {"before": tmp, "after": str(repo)}
+
+        def warm(name: str) -> dict[str, Any]:
+            out = subprocess.run(
+                [sys.executable, "-c", _WARM_SCRIPT], env=envs[name], cwd=cwd[name],
+                check=True, capture_output=True, text=True,
+            ).stdout  # fmt: skip
+            return json.loads(out.strip().splitlines()[-1])
+
+        for name in envs:  # compile the revision's kernels into its own cache
+            warm(name)
+        for _ in range(SPEED_REPEATS):
+            for name, env in envs.items():
+                w = warm(name)
+                got[name]["warm"].append(w["cpu"])
+                got[name]["sha"].append(w["sha"])
+                c0, t0 = _cpu_children(), time.perf_counter()
+                subprocess.run(cmd, env=env, cwd=cwd[name], check=True, capture_output=True)
+                got[name]["wall"].append(time.perf_counter() - t0)
+                got[name]["cpu"].append(_cpu_children() - c0)
+    med = statistics.median
+    rows = [
+        [
+            f"{name} ({rev})" if name == "before" else "after (this tree)",
+            f"{med(g['warm']):.2f} s",
+            f"{med(g['wall']):.2f} s",
+            f"{med(g['cpu']):.2f} s",
+        ]
+        for name, g in got.items()
+    ]
+    b, a = got["before"], got["after"]
+    rows.append(
+        [
+            "after / before",
+            f"{med(a['warm']) / med(b['warm']):.2f}",
+            f"{med(a['wall']) / med(b['wall']):.2f}",
+            f"{med(a['cpu']) / med(b['cpu']):.2f}",
+        ]
+    )
+    identical = len(set(b["sha"] + a["sha"])) == 1
+    return {"rev": rev, "rows": rows, "identical": identical}
 
 
 def _fresh_phases() -> list[list[str]]:
@@ -469,6 +571,24 @@ def _loop_pieces() -> list[list[str]]:
     return rows
 
 
+AGAINST_HEADER = ["200m-0obs, 4 m, same run", "warm plan CPU", "fresh wall", "fresh CPU"]
+
+
+def _against_text(against: dict[str, Any] | None) -> str:
+    if against is None:
+        return ""
+    same = "identical" if against["identical"] else "**not identical**"
+    return (
+        "\n\n"
+        + md_table(AGAINST_HEADER, against["rows"])
+        + f"\n\nBefore and after measured alternately in one run (`--against "
+        f"{against['rev']}`: that revision's `uavchaos/` from `git archive`, with its own "
+        f"numba cache), so both saw the same load; warm plan: best of 3 after a warm-up, "
+        f"in a child; median of {SPEED_REPEATS}. The samples of both trees: {same} "
+        "(sha256)."
+    )
+
+
 def _speed_text(speed: Any) -> str:
     """The "Planner speed" subsection from the measured figures."""
     if isinstance(speed, list):  # an older cache: planning and fresh wall time only
@@ -491,6 +611,7 @@ def _speed_text(speed: Any) -> str:
         + md_table(PHASES_HEADER, speed["phases"])
         + "\n\n"
         + md_table(PIECES_HEADER, speed["pieces"])
+        + _against_text(speed.get("against"))
         + "\n\nHow the loop was made faster and why the samples stay identical: "
         'docs/tuning.md, "Planning throughput". `uavchaos bench tuning --speed-only` '
         "measures this subsection again and leaves the rest of the report as it is."
@@ -693,7 +814,7 @@ def run(args: argparse.Namespace) -> int:
     if measured is None and not args.skip_throughput:
         measured = {
             "rates": {str(w): throughput(w) for w in (1, 2)},
-            "speed": planner_speed(),
+            "speed": planner_speed(args.against),
         }
         results["_measured"] = measured
         if cache_path is not None:
@@ -713,7 +834,7 @@ def _speed_only(args: argparse.Namespace) -> int:
     results = json.loads(cache_path.read_text())
     if "rates" not in results.get("_measured", {}):
         raise InvalidInputError("--speed-only", f"{cache_path} holds no trials per second")
-    results["_measured"]["speed"] = planner_speed()
+    results["_measured"]["speed"] = planner_speed(args.against)
     cache_path.write_text(json.dumps(results, indent=1))
     _write_report(results, args)
     return 0
