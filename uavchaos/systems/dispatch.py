@@ -41,7 +41,9 @@ if FLOW_NAMES != tuple(FLOW_IDS) or MAP_NAMES != tuple(MAP_IDS):
 
 __all__ = [
     "FLOW_IDS",
+    "FLOW_NAMES",
     "MAP_IDS",
+    "MAP_NAMES",
     "flow_id",
     "flow_jac",
     "flow_rhs",
