@@ -260,6 +260,7 @@ def report(rows: dict[str, Row], areas: Sequence[str], names: Sequence[str],
               "single-flight CV / circle / pattern 30 s (m)"]  # fmt: skip
     body = []
     goal: dict[str, dict[str, tuple[float, float]]] = {}
+    held: dict[str, dict[str, tuple[float, float]]] = {}
     for a in areas:
         for n in names:
             r = rows.get(f"{a}|{n}")
@@ -277,6 +278,8 @@ def report(rows: dict[str, Row], areas: Sequence[str], names: Sequence[str],
             ])  # fmt: skip
             if a in PRESETS_50:
                 goal.setdefault(n, {})[a] = (x, float(h30["error_over_stay"]))
+            else:
+                held.setdefault(n, {})[a] = (x, float(h30["error_over_stay"]))
     lines = []
     met_by = []
     for n, per in goal.items():
@@ -286,10 +289,24 @@ def report(rows: dict[str, Row], areas: Sequence[str], names: Sequence[str],
         worst_r = min(v[1] for v in per.values())
         ok = worst_x <= GOAL_BOUND_X and worst_r >= GOAL_RATIO
         verdict_n = "**meets**" if ok else "does not meet"
-        lines.append(f"- {n}: worst time {worst_x:.2f} x the bound, worst 30 s error / stay "
-                     f"{worst_r:.2f}: {verdict_n} the goal")  # fmt: skip
+        line = (f"- {n}: worst time {worst_x:.2f} x the bound, worst 30 s error / stay "
+                f"{worst_r:.2f}: {verdict_n} the goal")  # fmt: skip
+        if held.get(n):  # the areas no planner was designed on
+            hx = max(v[0] for v in held[n].values())
+            hr = min(v[1] for v in held[n].values())
+            line += (f"; held-out areas ({', '.join(held[n])}): worst {hx:.2f} x, "
+                     f"{hr:.2f}")  # fmt: skip
+        lines.append(line)
         if ok:
             met_by.append(n)
+    from uavchaos.planning.levels import LEVELS
+
+    specs = planner_specs()
+    levels = [f"{lv} = {n}" for lv, opts in LEVELS.items() if lv != "none"
+              for n in names if _same(specs[n], opts)]  # fmt: skip
+    if levels:
+        lines.append("\nThe `unpredictability` levels (`uavchaos.planning.levels`) are rows of "
+                     "this table, option for option: " + "; ".join(levels) + ".")  # fmt: skip
     cmd = (f"uavchaos bench unpredictability --areas {','.join(areas)} --train-seeds "
            f"{len(train)} --test-seeds {len(test)}")  # fmt: skip
     verdict = (
