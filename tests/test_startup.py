@@ -61,7 +61,9 @@ def test_bench_tuning_speed_text_renders_old_and_new_measurements():
     assert "| 200m-0obs, 4 m | 1.03 s | 2.87 s |" in old and "Median of 3" in old
     new = _speed_text(
         {
-            "rows": [["200m-0obs, 4 m", "366,411", "0.45 s", "0.50 s", "1.50 s", "1.40 s"]],
+            "rows": [
+                ["200m-0obs, 4 m", "366,411", "0.45 s (0.5)", "0.50 s", "1.4 s (1.5)", "1.50 s"]
+            ],
             "phases": [["plan", "0.400", "the compiled loop"]],
             "pieces": [["mirror", "0.060", "164 ns"]],
             "load": [0.5, 1.25],
@@ -69,5 +71,5 @@ def test_bench_tuning_speed_text_renders_old_and_new_measurements():
     )
     assert "| " + " | ".join(SPEED_HEADER) + " |" in new
     assert "| " + " | ".join(PHASES_HEADER) + " |" in new
-    assert "| 200m-0obs, 4 m | 366,411 | 0.45 s | 0.50 s | 1.50 s | 1.40 s |" in new
+    assert "| 200m-0obs, 4 m | 366,411 | 0.45 s (0.5) | 0.50 s | 1.4 s (1.5) | 1.50 s |" in new
     assert "Load average 0.5 before and 1.2 after" in new

@@ -251,14 +251,14 @@ def throughput(workers: int, trials: int = 8) -> float:
 
 
 SPEED_PRESETS = (("200m-0obs", 4.0), ("50m-0obs", 1.0))
-SPEED_REPEATS = 5
+SPEED_REPEATS = 7
 SPEED_HEADER = [
     "standard Arnold to 90 %",
     "samples",
-    "planning CPU",
+    "planning CPU: best (median)",
     "planning wall",
-    "fresh `uavchaos plan` wall",
-    "fresh CPU",
+    "fresh `uavchaos plan` CPU: best (median)",
+    "fresh wall",
 ]
 PHASES_HEADER = ["fresh `uavchaos plan` (200m-0obs, 4 m), phase", "CPU s", "what"]
 PIECES_HEADER = ["piece of the compiled loop (200m-0obs, 4 m)", "CPU s", "per sample"]
@@ -338,14 +338,15 @@ def planner_speed(against: str | None = None) -> dict[str, Any]:
             walls.append(time.perf_counter() - t0)
             cpus.append(_cpu_children() - c0)
         med = statistics.median
+        cpu = [w[0] for w in warm]
         rows.append(
             [
                 f"{preset}, {sensing:g} m",
                 f"{warm[0][2]:,}",
-                f"{med(w[0] for w in warm):.2f} s",
+                f"{min(cpu):.2f} s ({med(cpu):.2f})",
                 f"{med(w[1] for w in warm):.2f} s",
+                f"{min(cpus):.2f} s ({med(cpus):.2f})",
                 f"{med(walls):.2f} s",
-                f"{med(cpus):.2f} s",
             ]
         )
     phases = _fresh_phases()
@@ -378,8 +379,8 @@ print(json.dumps({"cpu": cpu, "sha": h.hexdigest(), "samples": len(r.t_s)}))
 
 def _before_after(rev: str) -> dict[str, Any]:
     """``uavchaos/`` of git revision ``rev`` (``git archive``, its own numba cache) against
-    this tree, same run, alternating: the warm plan's CPU time (best of 3 after a warm-up,
-    in a child), a fresh ``uavchaos plan``'s wall and CPU time, and whether the two trees'
+    this tree, same run, alternating: the warm plan's CPU time (a child's best of 3 after
+    a warm-up), a fresh ``uavchaos plan``'s CPU and wall time, and whether the two trees'
     samples are identical (sha256 of the samples)."""
     import io
     import os
@@ -428,9 +429,9 @@ def _before_after(rev: str) -> dict[str, Any]:
     rows = [
         [
             f"{name} ({rev})" if name == "before" else "after (this tree)",
-            f"{med(g['warm']):.2f} s",
+            f"{min(g['warm']):.2f} s ({med(g['warm']):.2f})",
+            f"{min(g['cpu']):.2f} s ({med(g['cpu']):.2f})",
             f"{med(g['wall']):.2f} s",
-            f"{med(g['cpu']):.2f} s",
         ]
         for name, g in got.items()
     ]
@@ -438,9 +439,9 @@ def _before_after(rev: str) -> dict[str, Any]:
     rows.append(
         [
             "after / before",
-            f"{med(a['warm']) / med(b['warm']):.2f}",
+            f"{min(a['warm']) / min(b['warm']):.2f} ({med(a['warm']) / med(b['warm']):.2f})",
+            f"{min(a['cpu']) / min(b['cpu']):.2f} ({med(a['cpu']) / med(b['cpu']):.2f})",
             f"{med(a['wall']) / med(b['wall']):.2f}",
-            f"{med(a['cpu']) / med(b['cpu']):.2f}",
         ]
     )
     identical = len(set(b["sha"] + a["sha"])) == 1
@@ -571,7 +572,12 @@ def _loop_pieces() -> list[list[str]]:
     return rows
 
 
-AGAINST_HEADER = ["200m-0obs, 4 m, same run", "warm plan CPU", "fresh wall", "fresh CPU"]
+AGAINST_HEADER = [
+    "200m-0obs, 4 m, same run",
+    "warm plan CPU: best (median)",
+    "fresh CPU: best (median)",
+    "fresh wall",
+]
 
 
 def _against_text(against: dict[str, Any] | None) -> str:
@@ -583,9 +589,9 @@ def _against_text(against: dict[str, Any] | None) -> str:
         + md_table(AGAINST_HEADER, against["rows"])
         + f"\n\nBefore and after measured alternately in one run (`--against "
         f"{against['rev']}`: that revision's `uavchaos/` from `git archive`, with its own "
-        f"numba cache), so both saw the same load; warm plan: best of 3 after a warm-up, "
-        f"in a child; median of {SPEED_REPEATS}. The samples of both trees: {same} "
-        "(sha256)."
+        f"numba cache), so both saw the same load; {SPEED_REPEATS} children each (warm "
+        "plan: a child's best of 3 after a warm-up). The samples of both trees: "
+        f"{same} (sha256)."
     )
 
 
@@ -602,12 +608,14 @@ def _speed_text(speed: Any) -> str:
     return (
         "### Planner speed (issue 15 item 4)\n\n"
         + md_table(SPEED_HEADER, speed["rows"])
-        + f"\n\nMedian of {SPEED_REPEATS}; planning: in this process after a warm-up run "
-        "(the chaos check of the start state is then memoised, about 0.03 s of a first "
-        "plan); fresh: a new `uavchaos plan --quiet` process each time, its wall time and "
-        "its CPU time (user + sys). Goals (issue 15): planning <= 0.5 s, a fresh process "
-        f"<= 1.5 s. Load average {lo:.1f} before and {hi:.1f} after measuring (the 2 cores "
-        "are shared: wall time above CPU time is waiting for a core).\n\n"
+        + f"\n\n{SPEED_REPEATS} runs each: the best CPU time (the least disturbed by the "
+        "other jobs on the machine) and the median; planning: in this process after a "
+        "warm-up run (the chaos check of the start state is then memoised, about 0.03 s "
+        "of a first plan); fresh: a new `uavchaos plan --quiet` process each time, its CPU "
+        "time (user + sys) and wall time. Goals (issue 15): planning <= 0.5 s, a fresh "
+        f"process <= 1.5 s. Load average {lo:.1f} before and {hi:.1f} after measuring "
+        "(the 2 cores are shared: other jobs slow the CPU time too, and wall time above "
+        "CPU time is waiting for a core). Phases and pieces: median CPU time.\n\n"
         + md_table(PHASES_HEADER, speed["phases"])
         + "\n\n"
         + md_table(PIECES_HEADER, speed["pieces"])
