@@ -173,7 +173,10 @@ def run(args: argparse.Namespace) -> int:
         "irregular to a generic observer. A sweep's heading Lyapunov exponent is an artefact "
         "of the finite (8 s) embedding. The bar (docs/hybrid.md) is >= 0.8 x the random walk's "
         "prediction error with the two generic observers (better observer: 7.7 m in "
-        "50m-0obs, so 6.2 m); the pattern-aware column is reported next to it.\n"
+        "50m-0obs, so 6.2 m); the pattern-aware column is reported next to it. The learned "
+        "intruder (trained on other seeds of the same planner, the strongest observer we "
+        "have) scores every planner row of the 50 m presets in "
+        "[unpredictability.md](unpredictability.md), second table.\n"
     )  # fmt: skip
     RESULTS_DIR.mkdir(parents=True, exist_ok=True)
     (RESULTS_DIR / "baselines.md").write_text(md)

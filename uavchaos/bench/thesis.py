@@ -1125,5 +1125,8 @@ def ideas_markdown(ideas, results) -> str:
         "chaotic; it reaches 90 % in about 3,700 s, below the thesis' 4,980 s. Lorenz-based "
         "planners are predictable 30 s "
         "ahead (about 1-2 m) because the Lorenz robot circles within a few metres: the "
-        "unpredictability bar is only met by the Arnold-based ones.\n"
+        "unpredictability bar is only met by the Arnold-based ones. The learned intruder "
+        "(trained on other seeds of the same planner, the strongest observer we have) scores "
+        "every planner row of this report on the 50 m presets (Tables 2 and 3, the 50 m "
+        "hybrids, these ideas) in [unpredictability.md](unpredictability.md), second table.\n"
     )
