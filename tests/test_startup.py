@@ -8,18 +8,20 @@ matplotlib (only for ``--plot``) or scipy.ndimage (only for the frontier techniq
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
 SCRIPT = """
-import json, sys
+import json, os, sys
 from uavchaos.cli import main
 rc = main(sys.argv[1:])
-print(json.dumps({"rc": rc, "modules": sorted(sys.modules)}))
+blas = os.environ.get("OPENBLAS_NUM_THREADS")
+print(json.dumps({"rc": rc, "modules": sorted(sys.modules), "blas": blas}))
 """
 
 
-def _plan_modules(*flags: str) -> tuple[int, set[str], str]:
+def _plan_modules(*flags: str) -> tuple[int, set[str], str, str | None]:
     out = (
         subprocess.run(
             [sys.executable, "-c", SCRIPT, "plan", "--preset", "50m-0obs", "--quiet", *flags],
@@ -31,17 +33,19 @@ def _plan_modules(*flags: str) -> tuple[int, set[str], str]:
         .splitlines()
     )
     res = json.loads(out[-1])
-    return res["rc"], set(res["modules"]), out[0]
+    return res["rc"], set(res["modules"]), out[0], res["blas"]
 
 
 def test_plain_plan_imports_only_what_it_runs():
-    rc, modules, line = _plan_modules("--max-time", "30")
+    rc, modules, line, blas = _plan_modules("--max-time", "30")
     assert rc == 0 and line.startswith("arnold on 50m-0obs:")
     loaded = {m for m in modules if m.split(".")[0] in ("matplotlib", "fastapi", "optuna")}
     loaded |= {m for m in modules if m.startswith(("scipy.ndimage", "uavchaos.bench"))}
     loaded |= {m for m in modules if m.startswith(("uavchaos.tuning", "uavchaos.cli.fly"))}
     assert not loaded
     assert "uavchaos.planning.techniques.zoning.frontier" in modules  # registry still loaded
+    # no OpenBLAS worker threads for a plan, unless the user asked for them
+    assert blas == os.environ.get("OPENBLAS_NUM_THREADS", "1")
 
 
 def test_bench_tuning_speed_only_needs_the_cached_studies(tmp_path):

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 
@@ -46,6 +47,11 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["plan"] and "numpy" not in sys.modules:
+        # a plan does no BLAS work: one OpenBLAS thread, so that numpy's and SciPy's
+        # OpenBLAS (SciPy's loaded by numba's start-up) start no worker threads, which
+        # spin at start-up; ~0.15 s of a fresh plan on a busy machine (docs/tuning.md)
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     parser = build_parser(argv[0] if argv and argv[0] in SUBCOMMANDS else None)
     args = parser.parse_args(argv)
     try:
