@@ -769,7 +769,7 @@ def report(
         ]
     choice = None
     if len(chaotic) > 1:
-        more, choice = strategy_choice(results, fields, counts, chaotic)
+        more, choice = strategy_choice(results, fields, counts, chaotic, tally)
         lines += more
     lines += [
         "## Idleness and detection probability",
@@ -816,8 +816,8 @@ def report(
         shipped = defaults(FleetOptions)["strategy"]
         picked = strategy_of(choice)
         summary.append(
-            f"- Default strategy by the bench: **{picked}** (better in most (field, N, figure) "
-            'cases; see "Choosing the default strategy"). The library\'s default '
+            f"- Default strategy by the bench: **{picked}** (meets the goal in more cases, then "
+            'the four-figure vote; see "Choosing the default strategy"). The library\'s default '
             f"(`FleetOptions.strategy`) is **{shipped}**"
             + ("." if picked == shipped else
                ': not changed with this report (docs/fleet.md, "What is still missing").')
@@ -829,10 +829,12 @@ def report(
 
 def strategy_choice(
     results: dict[str, FleetRun], fields: Sequence[str], counts: Sequence[int],
-    chaotic: Sequence[str],
+    chaotic: Sequence[str], goal_tally: dict[str, list[int]] | None = None,
 ) -> tuple[list[str], str]:  # fmt: skip
     """The strategies side by side (N > 1): which is better on each figure, counted; and
-    the one better in most cases over all figures."""
+    the default: the strategy meeting the issue's goal T(N) <= 1.25 T(1)/N in more cases
+    (``goal_tally``: planner -> (met, cases)), then, on a tie, the one better in most
+    cases over all four figures (docs/fleet.md, "Choosing the default strategy")."""
     short = f"{TAUS_S[0]:g}"
     figs = {  # name -> (getter, larger is better)
         "time to 90 % (s)": (lambda r: r.first_lap_s, False),
@@ -868,14 +870,22 @@ def strategy_choice(
         for fig in figs
     )
     total = {p: sum(wins[(fig, p)] for fig in figs) for p in chaotic}
-    choice = max(chaotic, key=lambda p: total[p])
+    met = {p: (goal_tally or {}).get(p, [0, 0])[0] for p in chaotic}
+    choice = max(chaotic, key=lambda p: (met[p], total[p]))
+    short_name = {p: p.removeprefix(f"{PRIMARY} ") for p in chaotic}
     return [
         "## Choosing the default strategy",
         "",
+        "Rule: the default is the strategy that meets the issue's goal "
+        f"(T(N) <= {GOAL_FACTOR:g} T(1)/N) in more (field, N) cases; on a tie, the one better "
+        "in more cases summed over the four figures below (docs/fleet.md says why the goal "
+        "comes first).",
+        "",
+        "Goal met: " + ", ".join(f"{short_name[p]} {met[p]}" for p in chaotic) + ". "
         f"Medians per field and N > 1, {names}. Cases each strategy is better in: {summary}. "
         "Summed over the four figures: "
-        + ", ".join(f"{p.removeprefix(f'{PRIMARY} ')} {total[p]}" for p in chaotic)
-        + f": the bench's choice for the default is **{choice.removeprefix(f'{PRIMARY} ')}**.",
+        + ", ".join(f"{short_name[p]} {total[p]}" for p in chaotic)
+        + f". The bench's choice for the default is **{short_name[choice]}**.",
         "",
         md_table(["field", "N", *figs], rows),
         "",
