@@ -8,6 +8,7 @@ code). Bad input is reported as one line on stderr with exit code 2, never a tra
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import os
 import sys
@@ -45,23 +46,45 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+_gc_paused = False
+
+
+def resume_gc() -> None:
+    """Turn the cyclic garbage collector on again if :func:`main` paused it for the
+    start-up of a plan (a no-op otherwise)."""
+    global _gc_paused
+    if _gc_paused:
+        _gc_paused = False
+        gc.enable()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    global _gc_paused
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] == ["plan"] and "numpy" not in sys.modules:
         # a plan does no BLAS work: one OpenBLAS thread, so that numpy's and SciPy's
         # OpenBLAS (SciPy's loaded by numba's start-up) start no worker threads, which
         # spin at start-up; ~0.15 s of a fresh plan on a busy machine (docs/tuning.md)
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    parser = build_parser(argv[0] if argv and argv[0] in SUBCOMMANDS else None)
-    args = parser.parse_args(argv)
+    # start-up of a plan (imports, numba's set-up, the planner) makes hundreds of
+    # thousands of objects and no garbage: the cyclic collector only costs time there
+    # (~10 % of a fresh plan). `plan` resumes it once its planner is built.
+    if argv[:1] == ["plan"] and gc.isenabled():
+        gc.disable()
+        _gc_paused = True
     try:
-        return int(args.func(args) or 0)
-    except (CLIError, InvalidInputError) as exc:
-        sys.stderr.write(f"uavchaos {args.command}: error: {exc}\n")
-        return 2
-    except KeyboardInterrupt:
-        sys.stderr.write("uavchaos: interrupted\n")
-        return 130
+        parser = build_parser(argv[0] if argv and argv[0] in SUBCOMMANDS else None)
+        args = parser.parse_args(argv)
+        try:
+            return int(args.func(args) or 0)
+        except (CLIError, InvalidInputError) as exc:
+            sys.stderr.write(f"uavchaos {args.command}: error: {exc}\n")
+            return 2
+        except KeyboardInterrupt:
+            sys.stderr.write("uavchaos: interrupted\n")
+            return 130
+    finally:
+        resume_gc()
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from uavchaos.cli import CLIError
+from uavchaos.cli import CLIError, resume_gc
 from uavchaos.errors import InvalidInputError
 from uavchaos.planning.options import (
     VALUE_MODELS,
@@ -433,6 +433,7 @@ def run(args: argparse.Namespace) -> int:
     if args.plot is not None:
         _check_plot_path(args.plot)
     planner = build_planner(args)
+    resume_gc()  # paused during start-up (uavchaos.cli.main)
     if planner.stop.endless:
         raise CLIError("an endless plan needs --max-time or a --target")
     scorer = patrol_scorer(args, planner.stop, planner.env, planner.sensor)
@@ -623,6 +624,7 @@ def run_fleet(args: argparse.Namespace) -> int:
     if args.plot is not None:
         _check_plot_path(args.plot)
     fleet = build_fleet(args)
+    resume_gc()  # paused during start-up (uavchaos.cli.main)
     if fleet.stop.endless:
         raise CLIError("an endless plan needs --max-time or a --target")
     scorer = patrol_scorer(args, fleet.stop, fleet.env, [s.sensor for s in fleet.vehicles])
