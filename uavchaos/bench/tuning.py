@@ -263,10 +263,14 @@ SPEED_HEADER = [
 PHASES_HEADER = ["fresh `uavchaos plan` (200m-0obs, 4 m), phase", "CPU s", "what"]
 PIECES_HEADER = ["piece of the compiled loop (200m-0obs, 4 m)", "CPU s", "per sample"]
 
-# A fresh process timing the phases of ``uavchaos plan`` (CPU time, cumulative marks)
+# A fresh process timing the phases of ``uavchaos plan`` (CPU time, cumulative marks),
+# with what ``uavchaos.cli.main`` sets for a plan (one OpenBLAS thread, no cyclic GC
+# during the start-up)
 _PHASES_SCRIPT = """
-import json, sys, time
+import gc, json, os, sys, time
 c = [time.process_time()]
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # as uavchaos.cli.main does for a plan
+gc.disable()  # as main does during a plan's start-up
 from uavchaos.cli import build_parser
 from uavchaos.cli import plan as P
 args = build_parser("plan").parse_args(["plan", *sys.argv[1:]])
@@ -279,6 +283,7 @@ cpu_target.target_context.refresh()  # what numba's first dispatch (a cache load
 c.append(time.process_time())
 from uavchaos.planning.planner import make_planner
 planner = make_planner(env, vehicle, sensor, config, stop)
+gc.enable()
 c.append(time.process_time())
 n = sum(len(b) for b in planner.blocks())
 c.append(time.process_time())
