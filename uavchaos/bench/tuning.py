@@ -290,8 +290,8 @@ c.append(time.process_time())
 print(json.dumps({"marks": c, "samples": n}))
 """
 _PHASES = (
-    ("imports, option declarations, parser", "numpy, pydantic models, the plan flags"),
-    ("environment and option values", "shapely, numba's import, the technique registry"),
+    ("imports, option declarations, parser", "pydantic, the option models, the plan flags"),
+    ("environment and option values", "numpy, shapely, numba's import, the techniques"),
     ("numba's first dispatch", "target context set-up; imports scipy.linalg (BLAS check)"),
     ("planner set-up", "cached kernels loaded, chaos check, free region, grid"),
     ("plan", "the compiled loop and the blocks"),
