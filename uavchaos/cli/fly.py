@@ -10,6 +10,12 @@ Examples::
     uavchaos fly --connect tcp://127.0.0.1:5760 --preset 50m-0obs --mode mission \\
         --origin 47.3977,8.5456,488
 
+Planner: with no planner flag but ``--seed``, ``fly`` plans with the product default
+``--unpredictability high`` (declared in uavchaos/planning/options.py,
+docs/unpredictability.md "The shipped default"); any planner flag (``--system``,
+``--techniques``, ``--c`` ...) plans exactly the flags, and ``--unpredictability none``
+is the thesis' standard Arnold.
+
 Vehicle model: ``--model multicopter`` (default) plans with the acceleration and jerk
 limits, read after connecting from the autopilot (PX4 MPC_ACC_HOR, MPC_XY_VEL_MAX,
 MPC_JERK_AUTO; ArduPilot WPNAV_ACCEL, WPNAV_SPEED, PSC_JERK_XY) and capped by
