@@ -488,6 +488,8 @@ def report(results: dict[str, FlightRun], seeds: int, fields: Sequence[str],
            speeds: Sequence[float], planners: Sequence[str], elapsed_s: float,
            intruder: tuple[Sequence[str], float, Sequence[int], Sequence[int]] | None = None,
            ) -> str:  # fmt: skip
+    from uavchaos.planning.options import PRODUCT_UNPREDICTABILITY
+
     header = [
         "field", "v (m/s)", "planner", "flown t90 (s) median [IQR]", "flown / ideal",
         "planned t90 (s)", "unicycle ideal t90 (s)", "max excursion (m)", "mean speed (m/s)",
@@ -587,7 +589,11 @@ def report(results: dict[str, FlightRun], seeds: int, fields: Sequence[str],
         "predicted stop (v^2/2a + v a/2j along the velocity) left the fence (0.25 m margin). "
         "Unpredictability is measured on the flown track. Fields: "
         + ", ".join(f"{k} (sensor {r:g} m, {m} coverage)" for k, (r, m) in FIELDS.items())
-        + ".\n\n"
+        + ". The `unpredictability` levels (docs/unpredictability.md) are rows, option for "
+        "option: "
+        + "; ".join(f"{lv} = {row}" for lv, row in LEVEL_ROWS.items() if row in planners)
+        + f" (the shipped default: {PRODUCT_UNPREDICTABILITY}; the learned intruder at the "
+        "end).\n\n"
         f"Worst excursion over every run: **{worst_exc:.3f} m**.\n\n"
         + (goal + "\n\n" if goal else "")
         + "\n".join(goal_lines)
