@@ -58,12 +58,13 @@ def test_the_cross_report_lists_what_is_missing():
     score = {"horizons": [{"horizon_s": h, "error_m": 5.0, "stay_m": 10.0,
                            "error_over_stay": 0.5, "learner": "hgb"}
                           for h in (10.0, 30.0, 60.0)]}  # fmt: skip
-    row = unpredictability.Row("50m-0obs", "standard Arnold", [4000.0, 5000.0, 6000.0, 7000.0, math.inf],
+    row = unpredictability.Row("50m-0obs", "standard Arnold", [4000.0, 5000.0, 6000.0, math.inf],
                                2000.0, score, (1.0, 2.0, 3.0), 0.0)  # fmt: skip
     cross = [("baselines.md", "50m-0obs|standard Arnold", "standard Arnold"),
              ("thesis.md", "50m-5obs|Table 3: arnold none, index 2", "x")]  # fmt: skip
     text = unpredictability.cross_report({"50m-0obs|standard Arnold": row}, cross)
-    assert "| baselines.md | standard Arnold | 50m-0obs | - | 6,000 [5,000, 7,000] | 3.00 |" in text
+    want = "| baselines.md | standard Arnold | 50m-0obs | - | 5,500 [4,000, 6,000] | 2.75 |"
+    assert want + " 5.0 | 10.0 |" in text
     assert "**0.50**" in text
     assert "Not computed yet: thesis.md Table 3: arnold none, index 2 (50m-5obs)." in text
-    assert np.isclose(float(np.median(row.t90_s)) / row.bound_s, 3.0)
+    assert np.isclose(float(np.median(row.t90_s)) / row.bound_s, 2.75)

@@ -244,12 +244,15 @@ def _ratio(row: Row, horizon_s: float) -> float:
 
 
 def _fmt_t(vals: Sequence[float]) -> str:
+    """Median [IQR]: the median as the x-bound column's (``np.median``: the mean of the
+    middle two of an even count), the quartiles without interpolating into inf."""
     a = np.array(vals, dtype=float)
-    q = np.percentile(a, [25, 50, 75], method="lower")
-    if not math.isfinite(q[1]):
+    q = np.percentile(a, [25, 75], method="lower")
+    med = float(np.median(a))
+    if not math.isfinite(med):
         return "not reached"
-    hi = f"{q[2]:,.0f}" if math.isfinite(q[2]) else "inf"
-    return f"{q[1]:,.0f} [{q[0]:,.0f}, {hi}]"
+    hi = f"{q[1]:,.0f}" if math.isfinite(q[1]) else "inf"
+    return f"{med:,.0f} [{q[0]:,.0f}, {hi}]"
 
 
 def report(rows: dict[str, Row], areas: Sequence[str], names: Sequence[str],
@@ -341,7 +344,8 @@ def report(rows: dict[str, Row], areas: Sequence[str], names: Sequence[str],
 def cross_report(rows: dict[str, Row], cross: Sequence[tuple[str, str, str]]) -> str:
     """The learned intruder on every planner row of baselines.md and thesis.md (50 m)."""
     header = ["report", "row", "preset", "same configuration as", "t90 (s) median [IQR]",
-              "x sweep bound", "learned 30 s error / stay", "10 / 60 s error / stay",
+              "x sweep bound", "learned 30 s error (m)", "stay 30 s (m)",
+              "learned 30 s error / stay", "10 / 60 s error / stay",
               "single-flight pattern 30 s (m)"]  # fmt: skip
     body, missing = [], []
     for report_name, key, name in cross:
@@ -353,7 +357,8 @@ def cross_report(rows: dict[str, Row], cross: Sequence[tuple[str, str, str]]) ->
         x = float(np.median(r.t90_s)) / r.bound_s
         body.append([
             report_name, row, preset, name if name != row else "-", _fmt_t(r.t90_s),
-            f"{x:.2f}" if math.isfinite(x) else "-", f"**{_ratio(r, 30.0):.2f}**",
+            f"{x:.2f}" if math.isfinite(x) else "-", f"{_h(r, 30.0)['error_m']:.1f}",
+            f"{_h(r, 30.0)['stay_m']:.1f}", f"**{_ratio(r, 30.0):.2f}**",
             f"{_ratio(r, 10.0):.2f} / {_ratio(r, 60.0):.2f}", f"{r.observers_m[2]:.1f}",
         ])  # fmt: skip
     text = (
@@ -366,7 +371,10 @@ def cross_report(rows: dict[str, Row], cross: Sequence[tuple[str, str, str]]) ->
         "(its cached result). t90 is over this bench's 10 test seeds (those reports use 20 "
         "seeds, 1..20, so their medians differ a little) and capped at "
         f"{CAP_S:,.0f} s (theirs: 60,000 s; Lorenz 300,000 s): a row not reaching 90 % "
-        "here is still scored on its capped flights. The 100 m and 200 m rows of those "
+        "here is still scored on its capped flights. An error / stay near 1 with a small "
+        "stay error (the Lorenz rows: the robot circles within a few metres) says the robot "
+        "hardly leaves where it is in 30 s, not that it is hard to find. The 100 m and "
+        "200 m rows of those "
         "reports are not scored: eleven training flights of 25,000-100,000 s each per row "
         "are beyond this bench.\n\n" + md_table(header, body) + "\n"
     )
