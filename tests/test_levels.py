@@ -28,7 +28,7 @@ def test_a_level_plans_exactly_as_its_options_spelt_out(level):
 def test_explicit_options_win_and_extra_merges():
     c = PlannerConfig(unpredictability="high", c=2.0, extra={"ray_max_s": 5.0})
     assert c.c == 2.0 and c.transit == "logistic"
-    assert c.extra == {"ray_max_s": 5.0, "ray_spread_deg": 60.0}
+    assert c.extra == {"ray_max_s": 5.0, "ray_spread_deg": 90.0}
     assert PlannerConfig().techniques == () and PlannerConfig().unpredictability is None
     # none: the options as given
     none = PlannerConfig(unpredictability="none", c=2.0)

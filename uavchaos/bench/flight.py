@@ -72,7 +72,7 @@ def field_environment(name: str) -> Any:
 LEVEL_ROWS: dict[str, str] = {
     "fast": "rays (1000 legs, 64 chaotic headings)",
     "balanced": "level balanced (rays; legs <= 8 s)",
-    "high": "level high (rays; legs <= 10 s; picks >= 60 deg apart)",
+    "high": "level high (rays; legs <= 10 s; picks >= 90 deg apart)",
 }
 
 
@@ -103,6 +103,10 @@ def planner_specs() -> dict[str, dict[str, Any]]:
         # the other two levels: shorter legs, picks apart (docs/unpredictability.md)
         LEVEL_ROWS["balanced"]: {**LEVELS["balanced"]},
         LEVEL_ROWS["high"]: {**LEVELS["high"]},
+        # the first high: picks 60 deg apart (learned to 0.77 on field-500m at 10 m/s)
+        "rays (legs <= 10 s; picks >= 60 deg apart)": {
+            **LEVELS["high"], "extra": {"ray_max_s": 10.0, "ray_spread_deg": 60.0},
+        },
         "boustrophedon sweep": {"baseline": "boustrophedon"},
         "random walk": {"baseline": "random"},
     }  # fmt: skip

@@ -85,6 +85,10 @@ def planner_specs() -> dict[str, dict[str, Any]]:
         "rays (legs <= 10 s; 60 deg apart)": {
             **rays, "extra": {"ray_max_s": 10.0, "ray_spread_deg": 60.0},
         },
+        # the level high: 90 deg apart keeps 0.8 on bench flight's 500 m field at 10 m/s
+        "rays (legs <= 10 s; 90 deg apart)": {
+            **rays, "extra": {"ray_max_s": 10.0, "ray_spread_deg": 90.0},
+        },
         "boustrophedon sweep": {"baseline": "boustrophedon"},
         "random walk": {"baseline": "random"},
         "Levy walk": {"baseline": "levy"},

@@ -13,10 +13,11 @@ learned intruder's 30 s error / stay (worst preset):
 |---|---|---|---|
 | fast | rays, best of 3 chaotic headings | 1.00 | 0.74 |
 | balanced | rays, legs <= 8 s | 0.94 | 0.76 |
-| high | rays, legs <= 10 s, picks >= 60 deg apart | 1.15 | 0.84 |
+| high | rays, legs <= 10 s, picks >= 90 deg apart | 1.15 | 0.85 |
 
-At drone speeds (``bench flight``) ``fast`` is the fastest chaotic planner; shorter legs
-mean more stops for a multicopter.
+At drone speeds (``bench flight``, flown at 10 m/s) ``fast`` is the fastest chaotic
+planner but learnable on a 500 m field (0.58); ``high`` keeps 0.81 or more on every field
+at up to 1.33 x fast's flown time. Picks 60 deg apart (the first ``high``) gave 0.77 there.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ LEVELS: dict[str, dict[str, Any]] = {
     "none": {},  # the options as given
     "fast": {**_HYBRID, "extra": {}},
     "balanced": {**_HYBRID, "extra": {"ray_max_s": 8.0}},
-    "high": {**_HYBRID, "extra": {"ray_max_s": 10.0, "ray_spread_deg": 60.0}},
+    "high": {**_HYBRID, "extra": {"ray_max_s": 10.0, "ray_spread_deg": 90.0}},
 }
 
 

@@ -238,7 +238,7 @@ class PlannerOptions(Options):
         product=PRODUCT_UNPREDICTABILITY,
         doc="a point on the measured speed / learnability frontier "
         "(docs/unpredictability.md): sets the planner options left at their defaults "
-        "(fast: rays; balanced: rays, legs <= 8 s; high: rays, legs <= 10 s, picks 60 deg "
+        "(fast: rays; balanced: rays, legs <= 8 s; high: rays, legs <= 10 s, picks 90 deg "
         "apart); none or null: the options as given (the thesis' planner by default). "
         f"Library and `uavchaos plan`: null; missions and `uavchaos fly`: "
         f"{PRODUCT_UNPREDICTABILITY} when the request names no planner option",
