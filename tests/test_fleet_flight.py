@@ -561,6 +561,8 @@ def _cli(argv: list[str], capsys) -> tuple[int, str]:  # noqa: ANN001
         (["--vehicles", "2", "--end", "rtl"], "--end rtl"),
         (["--vehicles", "2", "--mode", "mission"], "--mode mission"),
         (["--vehicles", "2", "--samples", "x.ndjson"], "--samples"),
+        (["--vehicles", "2", "--c", "-1"], "--c"),
+        (["--vehicles", "2", "--techniques", "nope"], "--techniques"),
     ],
 )
 def test_cli_bad_fleet_flags_exit_2_naming_the_field(capsys, argv: list[str], names: str) -> None:
@@ -670,3 +672,34 @@ def test_cli_fleet_file_start_must_be_where_the_vehicle_stands(tmp_path, capsys)
         _stop(mocks)
     assert rc == 2 and "\n" not in err, err
     assert "--fleet vehicles[1].start_ne" in err and "7.0 m from" in err, err
+
+
+@pytest.mark.parametrize(
+    ("flags", "expected"),
+    [
+        ([], {"unpredictability": "product"}),
+        (["--seed", "3"], {"unpredictability": "product", "seed": 3}),
+        (["--techniques", "orientation,rays", "--c", "1.5"],
+         {"techniques": ("orientation", "rays"), "c": 1.5}),
+        (["--unpredictability", "none"], {"unpredictability": "none"}),
+    ],
+)  # fmt: skip
+def test_cli_fleet_plans_with_every_planner_flag(monkeypatch, capsys, flags, expected) -> None:
+    """A fleet flight plans with the same planner options as one vehicle: every planner
+    flag, and the product default when none is given (docs/unpredictability.md)."""
+    from uavchaos.cli import fly_fleet
+    from uavchaos.planning.options import PRODUCT_UNPREDICTABILITY
+    from uavchaos.planning.planner import PlannerConfig
+
+    seen = []
+
+    async def fake_fly(*args):  # noqa: ANN002, ANN202
+        seen.append(args[-1])
+        return {"outcome": "completed", "vehicles": []}
+
+    monkeypatch.setattr(fly_fleet, "_fly", fake_fly)
+    want = {k: PRODUCT_UNPREDICTABILITY if v == "product" else v for k, v in expected.items()}
+    rc, err = _cli(["--connect", "udpin://127.0.0.1:14999", *CLI_FLY, "--vehicles", "2",
+                    "--json", *flags], capsys)  # fmt: skip
+    assert rc == 0, err
+    assert seen == [PlannerConfig(**want)]

@@ -385,7 +385,6 @@ def run(args: argparse.Namespace) -> int:
     if args.vehicles is not None or args.fleet is not None:
         from uavchaos.cli.fly_fleet import run_fleet
 
-        args.system = args.system or "arnold"  # a fleet flight plans as before
         return run_fleet(args)
     if args.sysid or args.sysid_base is not None or args.shared_link:
         raise CLIError("--sysid / --sysid-base / --shared-link need --vehicles N or --fleet FILE")

@@ -109,7 +109,7 @@ def _deconfliction(args: argparse.Namespace) -> Any:
 
 
 def run_fleet(args: argparse.Namespace) -> int:
-    from uavchaos.cli.fly import _check_limits, _environment, _vehicle
+    from uavchaos.cli.fly import _check_limits, _environment, _vehicle, planner_config
     from uavchaos.mavlink import FlightConfig, MavlinkError, parse_origin
     from uavchaos.planning.fleet.specs import vehicle_specs
     from uavchaos.planning.types import Sensor
@@ -136,6 +136,9 @@ def run_fleet(args: argparse.Namespace) -> int:
         )
     deconfliction = _deconfliction(args)
     _check_limits(args)
+    # every planner flag, as for one vehicle (the product default when none is given),
+    # validated before connecting
+    config = planner_config(args)
     env = _environment(args)
     origin = parse_origin(args.origin, "--origin") if args.origin else None
     key = None
@@ -163,7 +166,7 @@ def run_fleet(args: argparse.Namespace) -> int:
     )
     try:
         summary = asyncio.run(
-            _fly(args, flag, items, env, sensor, conns, sysids, deconfliction, base, key)
+            _fly(args, flag, items, env, sensor, conns, sysids, deconfliction, base, key, config)
         )
     except MavlinkError as exc:
         sys.stderr.write(f"uavchaos fly: flight failed: {exc}\n")
@@ -239,13 +242,13 @@ async def _fly(
     deconfliction: Any,
     base: Any,
     key: bytes | None,
+    config: Any,
 ) -> dict[str, Any]:
     from uavchaos.cli.fly import _vehicle
     from uavchaos.mavlink import flown_limits
     from uavchaos.mavlink.fleet import FleetFlight, FleetPlan, connect_fleet
     from uavchaos.planning.fleet import FleetPlanner, VehicleSpec
     from uavchaos.planning.fleet.specs import vehicle_specs
-    from uavchaos.planning.planner import PlannerConfig
     from uavchaos.planning.types import StopCondition
     from uavchaos.runtime import freeze_long_lived_objects
 
@@ -311,7 +314,7 @@ async def _fly(
             fp = FleetPlanner(
                 env,
                 specs,
-                PlannerConfig(system=args.system, seed=args.seed),
+                config,
                 StopCondition(target_coverage=args.target, max_time_s=args.max_time),
                 deconfliction=deconfliction,
             )
