@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from uavchaos.bench._report import RESULTS_DIR, machine_line, md_table
+from uavchaos.bench._report import RESULTS_DIR, machine_line, md_table, run_cached
 
 DESCRIPTION = "flown time to 90 % coverage at 5/10/15 m/s, closed loop on the mock's PX4 model"
 
@@ -341,24 +341,13 @@ def _intruder_key(job: IntruderJob) -> str:
 
 def run_intruder(jobs: Sequence[IntruderJob], workers: int, cache: Path | None,
                  no_run: bool = False) -> dict[str, Any]:  # fmt: skip
-    done: dict[str, Any] = {}
-    if cache is not None and cache.exists():
-        with open(cache, "rb") as fh:
-            done = pickle.load(fh)
-    todo = [j for j in jobs if _intruder_key(j) not in done]
-    if todo and not no_run:
-        print(f"flight bench, learned intruder: {len(todo)} rows to do", flush=True)
-        with ProcessPoolExecutor(max_workers=max(1, workers)) as ex:
-            for job, res in zip(todo, ex.map(intruder_one, todo), strict=True):
-                done[_intruder_key(job)] = res
-                if cache is not None:
-                    cache.parent.mkdir(parents=True, exist_ok=True)
-                    with open(cache, "wb") as fh:
-                        pickle.dump(done, fh)
-                h30 = next(h for h in res["score"]["horizons"] if h["horizon_s"] == 30.0)
-                print(f"  {_intruder_key(job)}: 30 s error/stay {h30['error_over_stay']:.2f}"
-                      f" ({res['wall_s']:.0f} s)", flush=True)  # fmt: skip
-    return {_intruder_key(j): done[_intruder_key(j)] for j in jobs if _intruder_key(j) in done}
+    def progress(job: IntruderJob, res: Any) -> str:
+        h30 = next(h for h in res["score"]["horizons"] if h["horizon_s"] == 30.0)
+        return (f"  {_intruder_key(job)}: 30 s error/stay {h30['error_over_stay']:.2f}"
+                f" ({res['wall_s']:.0f} s)")  # fmt: skip
+
+    return run_cached(jobs, intruder_one, _intruder_key, workers, cache, run=not no_run,
+                      announce="flight bench, learned intruder", progress=progress)  # fmt: skip
 
 
 def intruder_report(results: dict[str, FlightRun], scores: dict[str, Any],

@@ -22,17 +22,15 @@ from __future__ import annotations
 
 import argparse
 import math
-import pickle
 import time
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from uavchaos.bench._report import RESULTS_DIR, machine_line, md_table
+from uavchaos.bench._report import RESULTS_DIR, machine_line, md_table, run_cached
 
 DESCRIPTION = "time to 90 % against a learned intruder's 30 s error / stay (speed vs learnability)"
 
@@ -446,23 +444,13 @@ def run(args: argparse.Namespace) -> int:
         if job not in jobs:
             jobs.append(job)
     cache = Path(args.cache) if args.cache else None
-    done: dict[str, Row] = {}
-    if cache is not None and cache.exists():
-        with open(cache, "rb") as fh:
-            done = pickle.load(fh)
-    todo = [j for j in jobs if _key(j) not in done]
-    if todo and not args.no_run:
-        print(f"unpredictability bench: {len(todo)} rows to do", flush=True)
-        with ProcessPoolExecutor(max_workers=max(1, args.workers)) as ex:
-            for job, row in zip(todo, ex.map(run_one, todo), strict=True):
-                done[_key(job)] = row
-                if cache is not None:
-                    cache.parent.mkdir(parents=True, exist_ok=True)
-                    with open(cache, "wb") as fh:
-                        pickle.dump(done, fh)
-                t90 = float(np.median(row.t90_s))
-                print(f"  {job[0]} | {job[1]}: t90 {t90:,.0f} s, 30 s error/stay "
-                      f"{_ratio(row, 30.0):.2f} ({row.wall_s:.0f} s)", flush=True)  # fmt: skip
+
+    def progress(job: tuple[Any, ...], row: Row) -> str:
+        return (f"  {job[0]} | {job[1]}: t90 {float(np.median(row.t90_s)):,.0f} s, 30 s "
+                f"error/stay {_ratio(row, 30.0):.2f} ({row.wall_s:.0f} s)")  # fmt: skip
+
+    done = run_cached(jobs, run_one, _key, args.workers, cache, run=not args.no_run,
+                      announce="unpredictability bench", progress=progress)  # fmt: skip
     rows = {f"{j[0]}|{j[1]}": done[_key(j)] for j in jobs if _key(j) in done}
     md = report(rows, areas, names, train, test, time.perf_counter() - t0)
     fig = RESULTS_DIR / "figures" / "unpredictability_frontier.png"
