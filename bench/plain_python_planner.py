@@ -1,6 +1,6 @@
 """The standard planner's hot loop in plain Python (no numpy, no numba), for comparison.
 
-Same algorithm as ``uavchaos.planning.kernels.flow_block``: step-doubling RK4 of the
+Same algorithm as ``uavchaos.planning.kernels.flow_block_for``: step-doubling RK4 of the
 Arnold flow, Simpson quadrature of the heading (eq. 2.3), mirror mapping off the free
 region's edges (eq. 5.1) and thesis-model coverage of the cells crossed. Run by
 ``uavchaos bench planning`` to report the speed-up of the compiled loop; kept out of the

@@ -210,13 +210,3 @@ def map_block_for(sid: int) -> Any:
         return n_steps
 
     return _cached(map_block, MAP_NAMES[sid])
-
-
-def flow_block(sid: int, *args: Any) -> int:
-    """``flow_block_for(sid)(*args)``: the block loop of flow ``sid``."""
-    return int(flow_block_for(sid)(*args))
-
-
-def map_block(sid: int, *args: Any) -> int:
-    """``map_block_for(sid)(*args)``: the block loop of map ``sid``."""
-    return int(map_block_for(sid)(*args))
