@@ -95,6 +95,9 @@ class Settings(BaseSettings):
     )
     #: A training flight stops at the mission's stop or after this many seconds of plan.
     intruder_max_train_s: float = Field(3000.0, gt=60.0, le=100_000.0)
+    #: The cache's bound (MiB of pickles): past it the least recently used are deleted
+    #: after a training (a model of 40,000 rows holds its k-NN data: tens of MiB).
+    intruder_cache_max_mib: float = Field(2048.0, gt=0.0, le=10**7)
 
     @field_validator("api_keys", mode="before")
     @classmethod

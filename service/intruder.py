@@ -11,8 +11,19 @@ vehicle, the sensor, the planner options without the seed, the stop condition, t
 training seeds and flight cap, the planning code's digest
 (:func:`service.runner.checkpoint_version`) and scikit-learn's version. The cache is a
 directory of pickles (``Settings.intruder_cache_dir``): unpickling runs code, so the
-directory must be trusted like the code itself. The library stays pure; all of this
-file's I/O is the cache.
+directory must be trusted like the code itself. It is bounded
+(``Settings.intruder_cache_max_mib``): past the bound the least recently used pickles
+are deleted (a hit marks its file used by setting its mtime).
+
+A fleet mission (``partition`` strategy) gets one such section per vehicle and a fleet
+summary (:func:`fleet_learned_intruder_section`): vehicle ``k`` is scored against an
+intruder trained on *its own* planner configuration flown on *its own part* (the
+intruder knows the algorithm, the partition included), with the seeds that vehicle
+would fly in the same fleet with other fleet seeds. The ``shared`` strategy's vehicles
+read one coverage map, which one vehicle's flights alone do not reproduce: refused at
+``POST`` (docs/unpredictability.md).
+
+The library stays pure; all of this file's I/O is the cache.
 """
 
 from __future__ import annotations
@@ -35,6 +46,7 @@ import numpy as np
 from service.build import MissionInputs
 from service.config import Settings
 from service.runner import checkpoint_version, default_planner_factory
+from uavchaos.planning.fleet import vehicle_seed
 from uavchaos.planning.intruder import (
     HORIZONS_S,
     LEARNERS,
@@ -141,6 +153,7 @@ def cached_intruder(
                 with path.open("rb") as fh:
                     model = pickle.load(fh)
                 if isinstance(model, LearnedIntruder):
+                    _touch(path)
                     return model, key, True
             except Exception as exc:  # a truncated or stale file: train again
                 log.warning("intruder cache %s unreadable (%s): retraining", path, exc)
@@ -150,7 +163,90 @@ def cached_intruder(
         with os.fdopen(fd, "wb") as fh:
             pickle.dump(model, fh, protocol=pickle.HIGHEST_PROTOCOL)
         os.replace(tmp, path)  # atomic: a reader sees the old file or the whole new one
+        evict(path.parent, settings.intruder_cache_max_mib, keep=path)
         return model, key, False
+
+
+def _touch(path: Path) -> None:
+    """Mark a cache file used now (its mtime: the eviction's order)."""
+    try:
+        os.utime(path)
+    except OSError:  # a read-only cache still serves
+        pass
+
+
+def evict(directory: Path, max_mib: float, keep: Path | None = None) -> list[Path]:
+    """Delete the least recently used pickles (oldest mtime first) until the directory's
+    ``*.pkl`` files take at most ``max_mib``; ``keep`` (the file just written) stays even
+    when it alone is larger. Returns the deleted files."""
+    files = []
+    for f in directory.glob("*.pkl"):
+        try:
+            st = f.stat()
+        except OSError:  # deleted meanwhile
+            continue
+        files.append((st.st_mtime_ns, st.st_size, f))
+    files.sort(key=lambda x: (x[0], x[2].name))
+    total = sum(size for _, size, _ in files)
+    limit = max_mib * 2**20
+    gone = []
+    for _, size, f in files:
+        if total <= limit:
+            break
+        if keep is not None and f == keep:
+            continue
+        try:
+            f.unlink()
+        except OSError:
+            continue
+        total -= size
+        gone.append(f)
+        log.info("intruder cache: evicted %s (%d bytes)", f.name, size)
+    return gone
+
+
+def _num(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def score_track(
+    inputs: MissionInputs,
+    seeds: Sequence[int],
+    test_seed: int,
+    t: np.ndarray,
+    n: np.ndarray,
+    e: np.ndarray,
+    settings: Settings,
+) -> dict[str, Any]:
+    """The track (t, n, e) of ``inputs`` flown with ``test_seed``, scored per horizon by
+    the intruder trained on ``seeds`` (cached); the seed split is checked first."""
+    if not seeds:
+        raise ValueError("no training seed left once the mission's seed is held out")
+    if int(test_seed) in {int(s) for s in seeds}:
+        raise ValueError(f"seed {test_seed} is both the scored flight's and a training seed")
+    intruder, key, hit = cached_intruder(inputs, seeds, settings)
+    fs = track_features(Track(t, n, e), inputs.env, inputs.sensor, intruder.dt_s)
+    horizons = []
+    for h in evaluate(intruder, [fs]):
+        horizons.append(
+            {
+                "horizon_s": h.horizon_s,
+                "error_m": _num(h.error_m),
+                "stay_m": _num(h.stay_m),
+                "error_over_stay": _num(h.ratio),
+                "learner": h.learner if math.isfinite(h.error_m) else None,
+                "errors_m": {k: _num(v) for k, v in h.errors_m.items()},
+            }
+        )
+    return {
+        "train_seeds": [int(s) for s in seeds],
+        "test_seed": int(test_seed),
+        "train_rows": intruder.train_rows,
+        "max_train_s": settings.intruder_max_train_s,
+        "configuration": key[:16],
+        "cached": hit,
+        "horizons": horizons,
+    }
 
 
 def learned_intruder_section(
@@ -165,32 +261,95 @@ def learned_intruder_section(
     "stays where it is" and their ratio on the mission's plan so far (null where the
     plan is shorter than the horizon), the stronger learner, the training seeds."""
     seeds = training_seeds(settings, mission_seed)
-    if not seeds:
-        raise ValueError("no training seed left once the mission's seed is held out")
-    intruder, key, hit = cached_intruder(inputs, seeds, settings)
-    fs = track_features(Track(t, n, e), inputs.env, inputs.sensor, intruder.dt_s)
+    return score_track(inputs, seeds, mission_seed, t, n, e, settings)
 
-    def num(x: float) -> float | None:
-        return float(x) if math.isfinite(x) else None
 
-    horizons = []
-    for h in evaluate(intruder, [fs]):
-        horizons.append(
+def vehicle_training_seeds(
+    settings: Settings, mission_seed: int, k: int
+) -> tuple[tuple[int, ...], int]:
+    """Vehicle ``k``'s (training planner seeds, scored planner seed) in a fleet of seed
+    ``mission_seed``: the seeds it flies in the same fleet with each configured seed but
+    the mission's (:func:`uavchaos.planning.fleet.vehicle_seed`), and the one it flies in
+    this mission."""
+    fleet_seeds = training_seeds(settings, mission_seed)
+    return tuple(vehicle_seed(s, k) for s in fleet_seeds), vehicle_seed(mission_seed, k)
+
+
+def lane_inputs(fp: Any, k: int) -> MissionInputs:
+    """Vehicle ``k`` of a partition fleet as a single-vehicle configuration: its part
+    (the planner's environment), the vehicle as flown (its layer), its sensor, its
+    planner options (the window scaled to the part) and the stop its planner has (a
+    patrol of the part, bounded by the fleet's time limit). Flown with the vehicle's
+    seed it gives the vehicle's track in the fleet, sample for sample (tested)."""
+    p = fp.planners[k]
+    return MissionInputs(p.env, p.vehicle, p.sensor, p.config, p.stop, None)
+
+
+def fleet_learned_intruder_section(
+    inputs: MissionInputs,
+    mission_seed: int,
+    fp: Any,
+    t: np.ndarray,
+    n: np.ndarray,
+    e: np.ndarray,
+    veh: np.ndarray,
+    settings: Settings,
+) -> dict[str, Any]:
+    """A fleet mission's ``learned_intruder``: per vehicle the single-vehicle section of
+    its track (``vehicles``), trained on its own part with the planner seeds it would
+    fly in this fleet with the other fleet seeds (``train_fleet_seeds``: the configured
+    seeds without the mission's); and a ``summary`` per horizon: the median over the
+    vehicles and the worst vehicle (the smallest error / stay: an intruder picks the
+    easiest vehicle to follow)."""
+    if fp.shared_map:  # refused at POST (service/schemas.py); never trained
+        raise ValueError("the learned intruder needs the partition strategy")
+    fleet_seeds = training_seeds(settings, mission_seed)
+    per = []
+    for k in range(fp.size):
+        seeds, test_seed = vehicle_training_seeds(settings, mission_seed, k)
+        m = veh == k
+        sec = score_track(lane_inputs(fp, k), seeds, test_seed, t[m], n[m], e[m], settings)
+        per.append({"vehicle": k, **sec})
+    return {
+        "trained_on": "part",
+        "train_fleet_seeds": list(fleet_seeds),
+        "test_fleet_seed": int(mission_seed),
+        "max_train_s": settings.intruder_max_train_s,
+        "summary": fleet_summary(per),
+        "vehicles": per,
+    }
+
+
+def fleet_summary(per: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """Per horizon, over the vehicles with a finite score: the median error, stay and
+    error / stay, and the worst vehicle (smallest error / stay) with its figures; null
+    figures where no vehicle's plan reaches the horizon."""
+    out = []
+    for i, h in enumerate(per[0]["horizons"] if per else []):
+        rows = [(p["vehicle"], p["horizons"][i]) for p in per]
+        ok = [(k, x) for k, x in rows if x["error_over_stay"] is not None]
+
+        def med(key: str, ok=ok) -> float | None:
+            return float(np.median([x[key] for _, x in ok])) if ok else None
+
+        worst = min(ok, key=lambda kx: (kx[1]["error_over_stay"], kx[0])) if ok else None
+        out.append(
             {
-                "horizon_s": h.horizon_s,
-                "error_m": num(h.error_m),
-                "stay_m": num(h.stay_m),
-                "error_over_stay": num(h.ratio),
-                "learner": h.learner if math.isfinite(h.error_m) else None,
-                "errors_m": {k: num(v) for k, v in h.errors_m.items()},
+                "horizon_s": h["horizon_s"],
+                "vehicles_scored": len(ok),
+                "median": {
+                    "error_m": med("error_m"),
+                    "stay_m": med("stay_m"),
+                    "error_over_stay": med("error_over_stay"),
+                },
+                "worst": None
+                if worst is None
+                else {
+                    "vehicle": worst[0],
+                    "error_m": worst[1]["error_m"],
+                    "stay_m": worst[1]["stay_m"],
+                    "error_over_stay": worst[1]["error_over_stay"],
+                },
             }
         )
-    return {
-        "train_seeds": list(seeds),
-        "test_seed": int(mission_seed),
-        "train_rows": intruder.train_rows,
-        "max_train_s": settings.intruder_max_train_s,
-        "configuration": key[:16],
-        "cached": hit,
-        "horizons": horizons,
-    }
+    return {"horizons": out}

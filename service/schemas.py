@@ -310,7 +310,8 @@ class MetricsSpec(BaseModel):
         False,
         description="add the learned intruder's 10/30/60 s errors on this mission's plan, "
         "trained on other seeds of the same configuration (cached per configuration; "
-        "docs/unpredictability.md); single-vehicle missions only",
+        "docs/unpredictability.md); a fleet mission: per vehicle, on its own part "
+        "(partition strategy only)",
     )
 
 
@@ -351,8 +352,16 @@ class MissionCreate(BaseModel):
             for name in ("deconfliction", "fleet"):
                 if getattr(self, name) is not None:
                     raise ValueError(f"{name} needs vehicles (a fleet mission)")
-        elif self.metrics.learned_intruder:
-            raise ValueError("metrics.learned_intruder is for single-vehicle missions")
+        elif (
+            self.metrics.learned_intruder
+            and self.fleet is not None
+            and self.fleet.strategy == "shared"
+        ):  # service/intruder.py: one vehicle's flights do not reproduce a shared map
+            raise ValueError(
+                "metrics.learned_intruder needs the partition strategy: the shared "
+                "strategy's vehicles read one coverage map, which the intruder's "
+                "training flights of one vehicle do not reproduce"
+            )
         return self
 
 

@@ -40,10 +40,10 @@ def runs(tmp_path_factory):
         first = _metrics(c, create(c, _body(8))["id"])
         after_first = si.TRAININGS
         files = sorted(cache.glob("*.pkl"))
-        mtimes = [f.stat().st_mtime_ns for f in files]
+        stats = [(f.stat().st_ino, f.stat().st_size, f.stat().st_mtime_ns) for f in files]
         second = _metrics(c, create(c, _body(8, name="again"))["id"])
         after_second = si.TRAININGS
-        mtimes2 = [f.stat().st_mtime_ns for f in files]
+        stats2 = [(f.stat().st_ino, f.stat().st_size, f.stat().st_mtime_ns) for f in files]
         own = _metrics(c, create(c, _body(5))["id"])  # its seed is a configured one
         plain = _metrics(c, create(c, _body(8, metrics={}))["id"])
         yield {
@@ -53,7 +53,7 @@ def runs(tmp_path_factory):
             "plain": plain,
             "trainings": (after_first - before, after_second - after_first),
             "files": files,
-            "mtimes": (mtimes, mtimes2),
+            "stats": (stats, stats2),
             "cache": cache,
         }
 
@@ -78,7 +78,9 @@ def test_not_there_unless_asked(runs):
 def test_same_configuration_hits_the_cache(runs):
     assert runs["trainings"] == (1, 0)
     assert len(runs["files"]) == 1
-    assert runs["mtimes"][0] == runs["mtimes"][1]
+    (before,), (after,) = runs["stats"]
+    assert before[:2] == after[:2]  # not rewritten: same inode and size
+    assert after[2] >= before[2]  # read: marked used (the cache's LRU order)
     sec = runs["second"]
     assert sec["cached"] is True
     assert sec["configuration"] == runs["first"]["configuration"]
@@ -129,9 +131,10 @@ def test_bad_metrics_values_are_422s_naming_the_field(tmp_path, metrics, loc):
         assert any(d["loc"] == loc for d in r.json()["detail"]), r.text
 
 
-def test_a_fleet_mission_cannot_ask_for_it(tmp_path):
+def test_a_shared_fleet_mission_cannot_ask_for_it(tmp_path):
+    # a partition fleet can: tests/test_service_fleet_intruder.py
     with client(tmp_path) as c:
-        r = c.post("/v1/missions", json=_body(8, vehicles=[{}, {}]))
+        r = c.post("/v1/missions", json=_body(8, vehicles=[{}, {}], fleet={"strategy": "shared"}))
         assert r.status_code == 422, r.text
         assert "metrics.learned_intruder" in r.text
 

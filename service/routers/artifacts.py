@@ -30,7 +30,7 @@ from service.coverage import samples_grid
 from service.db import ACTIVE
 from service.deps import MissionRowDep, RegistryDep, SettingsDep
 from service.errors import responses
-from service.intruder import learned_intruder_section
+from service.intruder import fleet_learned_intruder_section, learned_intruder_section
 from service.routers.flights import latest_flight
 from service.routers.waypoints import VehiclePath, check_vehicle
 from service.runner import fleet_size
@@ -136,7 +136,9 @@ def build_artifact(
     """``learned_intruder``: metrics.json's section of that name from the plan's (t, n, e)
     (service/intruder.py), when the mission asked for it."""
     if inputs.fleet is not None:
-        return build_fleet_artifact(name, inputs, make_planner, upto, title, max_qgc_items)
+        return build_fleet_artifact(
+            name, inputs, make_planner, upto, title, max_qgc_items, None, learned_intruder
+        )
     (t, n, e, d), grid = regenerate(make_planner, upto)
     env, origin = inputs.env, inputs.origin
     if name is ArtifactName.coverage_png:
@@ -181,10 +183,12 @@ def build_fleet_artifact(
     title: str,
     max_qgc_items: int,
     vehicle: int | None = None,
+    learned_intruder: Callable[..., dict[str, Any]] | None = None,
 ) -> bytes:
     """A fleet mission's artifacts: every vehicle's track in its colour (coverage.png,
     plan.geojson), metrics combined and per vehicle; ``mission.plan`` is per vehicle
-    (``vehicle``), a QGroundControl plan holding one vehicle's mission."""
+    (``vehicle``), a QGroundControl plan holding one vehicle's mission.
+    ``learned_intruder``: metrics.json's section from ``(fp, t, n, e, veh)``."""
     cols, planner = regenerate_plan(make_planner, upto)
     t, n, e, d, veh, cov, part_cov = cols
     grid = plan_grid(planner, cols)
@@ -213,6 +217,8 @@ def build_fleet_artifact(
         if inputs.stop.patrol:  # docs/patrol.md
             sensors = [s.sensor for s in fp.vehicles]
             metrics["patrol"] = score_patrol(env, sensors, t, n, e, veh).as_dict()
+        if learned_intruder is not None:  # docs/unpredictability.md
+            metrics["learned_intruder"] = learned_intruder(fp, t, n, e, veh)
         return json.dumps(metrics).encode()
     if name is ArtifactName.waypoints_csv:
         return "".join(fleet_csv(t, n, e, d, veh, origin)).encode()
@@ -503,9 +509,10 @@ async def _artifact(
             "learned_intruder"
         ):
             settings = request.app.state.settings
-            intruder = functools.partial(
-                learned_intruder_section, inputs, row.seed, settings=settings
+            section = (
+                learned_intruder_section if inputs.fleet is None else fleet_learned_intruder_section
             )
+            intruder = functools.partial(section, inputs, row.seed, settings=settings)
         job = (
             run_in_threadpool(
                 build_artifact, name, inputs, runner.new_planner, upto, title, max_items, intruder
