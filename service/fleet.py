@@ -66,6 +66,7 @@ def _fleet_planner(inputs: Any) -> FleetPlanner:
             strategy=fleet.options.strategy,
             goal_radius_m=fleet.options.goal_radius_m,
             goal_rule=fleet.options.goal_rule,
+            lane_windows=fleet.options.lane_windows,
         )
     except InvalidInputError as exc:
         raise request_error(exc, fleet.start_fields) from None

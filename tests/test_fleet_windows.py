@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -57,7 +58,7 @@ def test_partition_vehicles_get_their_part_s_window_shared_and_fixed_keep_it():
     assert [p.config.block_steps for p in _fleet(1).planners] == [301]  # one vehicle: unchanged
     with pytest.raises(InvalidInputError) as e:
         _fleet(2, lane_windows="part")
-    assert e.value.field == "lane_windows"
+    assert e.value.field == "fleet.lane_windows"
 
 
 def test_scaled_windows_reach_90_sooner_at_drone_speed():
@@ -74,3 +75,23 @@ def test_scaled_windows_reach_90_sooner_at_drone_speed():
             times[windows].append(fp.times_to_target[0.9])
     assert all(s < f for s, f in zip(times["scaled"], times["fixed"], strict=True))
     assert np.median(times["scaled"]) < 0.95 * np.median(times["fixed"])
+
+
+def test_cli_lane_windows_flag(capsys):
+    """``--lane-windows`` is the declared fleet option: the summary reports each vehicle's
+    window; a wrong value is a one-line error naming the flag (exit 2)."""
+    from uavchaos.cli import main
+
+    argv = ["plan", "--preset", "50m-0obs", "--vehicles", "4", "--max-time", "20", "--quiet"]
+    argv += ["--techniques", "orientation,zoning", "--block-steps", "301", "--json"]
+    assert main(argv) == 0
+    scaled = json.loads(capsys.readouterr().out)
+    assert scaled["lane_windows"] == "scaled"
+    assert all(v["block_steps"] < 301 for v in scaled["vehicles"])
+    assert main([*argv, "--lane-windows", "fixed"]) == 0
+    fixed = json.loads(capsys.readouterr().out)
+    assert fixed["lane_windows"] == "fixed"
+    assert [v["block_steps"] for v in fixed["vehicles"]] == [301] * 4
+    assert main([*argv, "--lane-windows", "part"]) == 2
+    err = capsys.readouterr().err
+    assert "--lane-windows" in err and len(err.strip().splitlines()) == 1

@@ -351,6 +351,8 @@ def test_bad_fleet_input_names_the_field(tmp_path):
         shared = fleet_mission(fleet={"strategy": "shared"})
         err = _error(c, {**shared, "deconfliction": {"policy": "horizontal"}})
         assert err["loc"] == ["body", "deconfliction", "policy"]
+        err = _error(c, fleet_mission(fleet={"lane_windows": "part"}))
+        assert err["loc"] == ["body", "fleet", "lane_windows"]
         err = _error(c, fleet_mission(fleet={"goal_radius_m": -1}))
         assert err["loc"][:3] == ["body", "fleet", "goal_radius_m"]
         assert c.get("/v1/missions").json()["total"] == 0
@@ -367,6 +369,7 @@ def test_shared_strategy_mission(tmp_path):
             "strategy": "shared",
             "goal_radius_m": "auto",
             "goal_rule": "heading",
+            "lane_windows": "scaled",
         }
         whole = ndjson_text(c, m["id"])
         done = wait_finished(c, m["id"])

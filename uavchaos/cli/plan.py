@@ -589,6 +589,7 @@ def build_fleet(args: argparse.Namespace):
             strategy=fleet_options.strategy,
             goal_radius_m=fleet_options.goal_radius_m,
             goal_rule=fleet_options.goal_rule,
+            lane_windows=fleet_options.lane_windows,
         )
     except InvalidInputError as exc:
         if exc.field == "deconfliction.policy":  # not available with this --strategy
@@ -694,6 +695,7 @@ def run_fleet(args: argparse.Namespace) -> int:
                 "flown_area_m2": round(fleet.parts[k].area, 3),
                 "altitude_m": fleet.vehicles_flown[k].altitude_m,
                 "seed": fleet.planners[k].config.seed,
+                "block_steps": fleet.planners[k].config.block_steps,
                 "samples": fleet.vehicle_samples[k],
                 "coverage": round(fleet.part_coverage[k], 6),
                 "time_to_90_s": _r(lane_times.get(0.9)),
@@ -705,6 +707,7 @@ def run_fleet(args: argparse.Namespace) -> int:
         "system": fleet.config.system,
         "environment": fleet.env.name,
         "strategy": fleet.strategy.name,
+        "lane_windows": fleet.lane_windows,
         "fleet_size": fleet.size,
         "deconfliction": {
             "policy": fleet.deconfliction.policy,

@@ -343,6 +343,8 @@ class PatrolScoreOptions(Options):
 #: or ``shared`` (one coverage map, transit goals claimed). The fleet's registry
 #: (``uavchaos.planning.fleet.strategies.STRATEGIES``) holds exactly these names.
 FLEET_STRATEGIES: tuple[str, ...] = ("partition", "shared")
+#: How a vehicle's planner window follows its region (``FleetOptions.lane_windows``).
+LANE_WINDOWS: tuple[str, ...] = ("scaled", "fixed")
 
 
 class FleetOptions(Options):
@@ -366,6 +368,12 @@ class FleetOptions(Options):
         doc="shared: a candidate goal is claimed when another vehicle is heading to it "
         "(its goal within goal_radius_m, not reached yet); heading+sooner: also when "
         "another vehicle could reach it sooner in straight-line time",
+    )
+    lane_windows: Choice(*LANE_WINDOWS) = option(
+        "scaled",
+        doc="partition: scaled gives each vehicle the planner window block_steps x "
+        "sqrt(part area / free area), the window that means the same time in a smaller "
+        "region (docs/fleet.md); fixed: every vehicle keeps planner.block_steps",
     )
 
 

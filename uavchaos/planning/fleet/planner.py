@@ -127,8 +127,6 @@ def default_partition_cell_m(env: Environment, sensors: Sequence[Sensor]) -> flo
     return max(finest, math.sqrt((maxx - minx) * (maxy - miny) / _PARTITION_CELLS))
 
 
-#: ``FleetPlanner(lane_windows=...)``: how a vehicle's planner window follows its region
-LANE_WINDOWS = ("scaled", "fixed")
 
 
 def lane_block_steps(block_steps: int, region_m2: float, area_m2: float) -> int:
@@ -280,14 +278,10 @@ class FleetPlanner:
         strategy: str = _STRATEGY_DEFAULTS["strategy"],
         goal_radius_m: float | str = _STRATEGY_DEFAULTS["goal_radius_m"],
         goal_rule: str = _STRATEGY_DEFAULTS["goal_rule"],
-        lane_windows: str = "scaled",
+        lane_windows: str = _STRATEGY_DEFAULTS["lane_windows"],
         **darp_options: object,
     ) -> None:
         specs = list(vehicles)
-        if lane_windows not in LANE_WINDOWS:
-            raise InvalidInputError(
-                "lane_windows", f"must be one of {', '.join(LANE_WINDOWS)}, got {lane_windows!r}"
-            )
         if not 1 <= len(specs) <= MAX_VEHICLES:
             raise InvalidInputError("vehicles", f"must be 1 to {MAX_VEHICLES}, got {len(specs)}")
         for k, s in enumerate(specs):
@@ -321,7 +315,12 @@ class FleetPlanner:
         dc = self.deconfliction
         opts = validate(
             FleetOptions,
-            {"strategy": strategy, "goal_radius_m": goal_radius_m, "goal_rule": goal_rule},
+            {
+                "strategy": strategy,
+                "goal_radius_m": goal_radius_m,
+                "goal_rule": goal_rule,
+                "lane_windows": lane_windows,
+            },
         )
         #: the strategy (``STRATEGIES[name]``): ``partition`` or ``shared``
         self.strategy: Strategy = STRATEGIES[opts.strategy]
@@ -379,7 +378,7 @@ class FleetPlanner:
         self.lanes: list[_Lane] = []
         #: ``"scaled"`` (default): a vehicle flying a part has its planner window scaled to
         #: the part (:func:`lane_block_steps`); ``"fixed"``: every vehicle has the config's
-        self.lane_windows = lane_windows
+        self.lane_windows = lane_windows = opts.lane_windows
         area_m2 = float(env.free_geometry.area)
         for k, s in enumerate(specs):
             part_env = layout.envs[k]
