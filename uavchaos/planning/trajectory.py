@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
@@ -61,28 +60,38 @@ MIN_CHORD_M = 1e-9
 _SLACK = 1.0 - 1e-9
 
 
+# Rows of the shaper's scratch array (see :func:`retime_kernel`); one column per buffered
+# sample, reused from one commit to the next instead of allocated per commit.
+_SEG, _TX, _TY, _BLIM, _KK, _QQ, _B, _V, _T, _VX, _VY, _AX, _AY = range(13)
+_ROWS = 13
+
+
 @njit(cache=True)
-def _tangents(x, y, tx, ty, reverse, i0):
-    """Unit bisectors of the chords at every interior sample from ``i0`` on."""
-    n = x.shape[0]
-    for i in range(i0, n):
+def _chords(x, y, n, seg):
+    """Chord lengths ``seg[i] = |p[i+1] - p[i]|`` (computed once per commit; the tangents,
+    the profile, the timing and the commit point all read them)."""
+    for i in range(n - 1):
+        seg[i] = math.hypot(x[i + 1] - x[i], y[i + 1] - y[i])
+
+
+@njit(cache=True)
+def _tangents(x, y, seg, n, tx, ty, reverse):
+    """Unit bisectors of the chords at every interior sample (chord directions at the
+    ends); ``reverse[i]`` where the path turns straight back at i."""
+    for i in range(n):
         if i == 0 or i == n - 1:
             j0 = i - 1 if i == n - 1 else i
-            dx = x[j0 + 1] - x[j0]
-            dy = y[j0 + 1] - y[j0]
-            L = math.hypot(dx, dy)
-            tx[i] = dx / L
-            ty[i] = dy / L
+            L = seg[j0]
+            tx[i] = (x[j0 + 1] - x[j0]) / L
+            ty[i] = (y[j0 + 1] - y[j0]) / L
             reverse[i] = False
             continue
-        ax = x[i] - x[i - 1]
-        ay = y[i] - y[i - 1]
-        la = math.hypot(ax, ay)
+        la = seg[i - 1]
+        lb = seg[i]
         bx = x[i + 1] - x[i]
         by = y[i + 1] - y[i]
-        lb = math.hypot(bx, by)
-        sx = ax / la + bx / lb
-        sy = ay / la + by / lb
+        sx = (x[i] - x[i - 1]) / la + bx / lb
+        sy = (y[i] - y[i - 1]) / la + by / lb
         ls = math.hypot(sx, sy)
         if ls < 1e-9:  # the path turns straight back: stop here
             tx[i] = bx / lb
@@ -92,6 +101,28 @@ def _tangents(x, y, tx, ty, reverse, i0):
             tx[i] = sx / ls
             ty[i] = sy / ls
             reverse[i] = False
+
+
+@njit(cache=True)
+def _edge_distance(x, y, edges):
+    """Distance from (x, y) to the nearest free-region edge."""
+    best = math.inf
+    for k in range(edges.shape[0]):
+        ax = edges[k, 0]
+        ay = edges[k, 1]
+        ex = edges[k, 2] - ax
+        ey = edges[k, 3] - ay
+        L2 = ex * ex + ey * ey
+        u = ((x - ax) * ex + (y - ay) * ey) / L2 if L2 > 0.0 else 0.0
+        u = min(max(u, 0.0), 1.0)
+        dx = ax + u * ex - x
+        dy = ay + u * ey - y
+        best = min(best, dx * dx + dy * dy)
+    return math.sqrt(best)
+
+
+#: slack (m) of the envelope's distance test: far above the rounding of the ray cast
+_CLEAR_M = 1e-5
 
 
 @njit(cache=True)
@@ -105,24 +136,12 @@ def _up(b: float, k: float, q: float) -> float:
 
 @njit(cache=True)
 def profile_kernel(
-    x,
-    y,
-    tx,
-    ty,
-    reverse,
-    v0,
-    vmax,
-    amax,
-    jmax,
-    delay,
-    edges,
-    bstart,
-    bidx,
-    bmeta,
-    out_v,
-):
-    """Time-optimal speeds ``out_v`` along the polyline (x, y) with unit tangents (tx, ty):
-    ``out_v[0] = v0`` (fixed), ``out_v[-1] = 0`` (terminal stop).
+    x, y, seg, tx, ty, reverse, n, v0, vmax, amax, jmax, delay, edges, bstart, bidx, bmeta,
+    blim, kk, qq, b, out_v,
+):  # fmt: skip
+    """Time-optimal speeds ``out_v[:n]`` along the polyline (x, y) with chord lengths
+    ``seg`` and unit tangents (tx, ty): ``out_v[0] = v0`` (fixed), ``out_v[n-1] = 0``
+    (terminal stop); ``blim``, ``kk``, ``qq``, ``b`` are scratch.
 
     Interval i (chord l, tangents T, T' with T . T' = c, end speeds v, w) has the
     acceleration ``|w T' - v T| (v + w) / (2 l)``, and
@@ -134,34 +153,39 @@ def profile_kernel(
     that only shrinks as B grows, so the classic forward (accelerate) / backward (brake)
     pass on b is exact and monotone: a lower terminal speed never raises a committed one,
     hence a committed speed is feasible for every continuation.
+
+    The braking envelope is cast from the interior samples only: the first sample's
+    speed is given and the last one's is 0, so their envelopes bound nothing.
     """
-    n = x.shape[0]
-    blim = np.empty(n)
-    kk = np.empty(n)
-    qq = np.empty(n)
     reach = stopping_distance_kernel(vmax, amax, jmax, delay) + 1.0
+    # a lower bound of the distance to the nearest edge, minus the envelope's reach: while
+    # it is positive the envelope cannot meet an edge and its ray is not cast (exact
+    # distance at a sample, then less the path length flown since)
+    clear = -1.0
     for i in range(n):
         lim = 0.0 if reverse[i] else vmax
-        if lim > 0.0:  # braking envelope along the tangent
-            k, t = first_crossing(
-                x[i], y[i], x[i] + tx[i] * reach, y[i] + ty[i] * reach, edges, bstart, bidx,
-                bmeta, -1,
-            )  # fmt: skip
-            if k >= 0:
-                room = t * reach * (1.0 - 1e-9) - 1e-9
-                lim = min(lim, _speed_for_distance(room, amax, jmax, delay))
+        if lim > 0.0 and 0 < i < n - 1:  # braking envelope along the tangent
+            if clear <= 0.0:
+                clear = _edge_distance(x[i], y[i], edges) - reach - _CLEAR_M
+            if clear <= 0.0:
+                k, t = first_crossing(
+                    x[i], y[i], x[i] + tx[i] * reach, y[i] + ty[i] * reach, edges, bstart,
+                    bidx, bmeta, -1,
+                )  # fmt: skip
+                if k >= 0:
+                    room = t * reach * (1.0 - 1e-9) - 1e-9
+                    lim = min(lim, _speed_for_distance(room, amax, jmax, delay))
         blim[i] = lim * lim
         if i + 1 < n:
-            L = math.hypot(x[i + 1] - x[i], y[i + 1] - y[i])
+            clear -= seg[i]
             c = tx[i] * tx[i + 1] + ty[i] * ty[i + 1]
-            kk[i] = 2.0 * L * amax * _SLACK
+            kk[i] = 2.0 * seg[i] * amax * _SLACK
             qq[i] = max(8.0 * (1.0 - c), 0.0)
     for i in range(n - 1):  # the friction circle caps both ends of a sharp interval
         if qq[i] > 0.0:
             cap = kk[i] / math.sqrt(qq[i])
             blim[i] = min(blim[i], cap)
             blim[i + 1] = min(blim[i + 1], cap)
-    b = np.empty(n)
     b[0] = v0 * v0
     blim[n - 1] = 0.0
     for i in range(n - 1):  # forward: accelerate as hard as the budget allows
@@ -174,17 +198,15 @@ def profile_kernel(
 
 
 @njit(cache=True)
-def timing_kernel(x, y, tx, ty, v, t0, out_t, out_vx, out_vy, out_ax, out_ay):
+def timing_kernel(seg, tx, ty, v, n, t0, out_t, out_vx, out_vy, out_ax, out_ay):
     """Time stamps, velocities and interval accelerations from the speeds ``v``."""
-    n = x.shape[0]
     out_t[0] = t0
     for i in range(n):
         out_vx[i] = v[i] * tx[i]
         out_vy[i] = v[i] * ty[i]
     for i in range(n - 1):
-        L = math.hypot(x[i + 1] - x[i], y[i + 1] - y[i])
         s = v[i] + v[i + 1]
-        dt = 2.0 * L / s if s > 0.0 else math.inf
+        dt = 2.0 * seg[i] / s if s > 0.0 else math.inf
         out_t[i + 1] = out_t[i] + dt
         out_ax[i] = (out_vx[i + 1] - out_vx[i]) / dt
         out_ay[i] = (out_vy[i + 1] - out_vy[i]) / dt
@@ -192,16 +214,121 @@ def timing_kernel(x, y, tx, ty, v, t0, out_t, out_vx, out_vy, out_ax, out_ay):
     out_ay[n - 1] = 0.0
 
 
-@dataclass
-class _Buffer:
-    """Samples not yet committed (index 0 is the last committed sample, once any is)."""
+@njit(cache=True)
+def _rest_gaps(v, n, final):
+    """Intervals whose two ends are both at rest (the buffer's last one only if final)."""
+    count = 0
+    last = n - 1 if final else n - 2
+    for i in range(last):
+        if v[i] == 0.0 and v[i + 1] == 0.0:
+            count += 1
+    return count
 
-    x: list[np.ndarray] = field(default_factory=list)
-    y: list[np.ndarray] = field(default_factory=list)
-    d: list[np.ndarray] = field(default_factory=list)
-    c: list[np.ndarray] = field(default_factory=list)
-    ph: list[np.ndarray] = field(default_factory=list)
-    length_m: float = 0.0
+
+@njit(cache=True)
+def _commit_count(seg, n, horizon):
+    """How many samples lie more than ``horizon`` of path before the buffer's end (the
+    path length after sample i summed from the end, as ``cumsum`` of the reversed chords
+    does)."""
+    r = 0.0
+    for i in range(n - 2, -1, -1):
+        r += seg[i]
+        if not r > horizon:
+            continue
+        return i + 1  # r grows towards the start: every sample before i is farther
+    return 0
+
+
+@njit(cache=True)
+def retime_kernel(
+    x, y, n, tangents, final, fixed, v0, t0, ftx, fty, vmax, amax, jmax, delay, horizon,
+    edges, bstart, bidx, bmeta, w, rev,
+):  # fmt: skip
+    """One commit's work on the ``n`` buffered samples, in one compiled call: chords,
+    tangents (unless ``tangents`` is False: kept from the caller), speed profile. If two
+    samples at rest follow each other (see :meth:`TrajectoryShaper._process`), returns
+    ``(number of such intervals, 0)`` with the speeds in ``w[_V]`` and stops there; else
+    also the timing, and returns ``(0, m)`` with m the samples to commit (all if final;
+    at most n - 3 otherwise). Results are in the rows of ``w`` and in ``rev``."""
+    seg = w[_SEG]
+    tx = w[_TX]
+    ty = w[_TY]
+    v = w[_V]
+    _chords(x, y, n, seg)
+    if tangents:
+        _tangents(x, y, seg, n, tx, ty, rev)
+        if fixed:
+            tx[0] = ftx
+            ty[0] = fty
+            rev[0] = False
+    profile_kernel(
+        x, y, seg, tx, ty, rev, n, v0, vmax, amax, jmax, delay, edges, bstart, bidx, bmeta,
+        w[_BLIM], w[_KK], w[_QQ], w[_B], v,
+    )  # fmt: skip
+    gaps = _rest_gaps(v, n, final)
+    if gaps:
+        return gaps, 0
+    timing_kernel(seg, tx, ty, v, n, t0, w[_T], w[_VX], w[_VY], w[_AX], w[_AY])
+    if final:
+        return 0, n
+    return 0, min(_commit_count(seg, n, horizon), n - 3)
+
+
+class _Buffer:
+    """Samples not yet committed (index 0 is the last committed sample, once any is), in
+    preallocated columns that grow by doubling; phases as small integer ids."""
+
+    def __init__(self, capacity: int = 2048) -> None:
+        self.x = np.empty(capacity)
+        self.y = np.empty(capacity)
+        self.d = np.empty(capacity)
+        self.c = np.empty(capacity)
+        self.ph = np.empty(capacity, dtype=np.int32)
+        self.n = 0
+        self.length_m = 0.0
+
+    def _reserve(self, n: int) -> None:
+        cap = len(self.x)
+        if n <= cap:
+            return
+        while cap < n:
+            cap *= 2
+        for name in ("x", "y", "d", "c", "ph"):
+            old = getattr(self, name)
+            new = np.empty(cap, dtype=old.dtype)
+            new[: self.n] = old[: self.n]
+            setattr(self, name, new)
+
+    def append(self, x, y, d, c, ph: int) -> None:
+        k = len(x)
+        lo = self.n
+        self._reserve(lo + k)
+        hi = lo + k
+        self.x[lo:hi] = x
+        self.y[lo:hi] = y
+        self.d[lo:hi] = d
+        self.c[lo:hi] = c
+        self.ph[lo:hi] = ph
+        self.n = hi
+
+    def replace(self, x, y, d, c, ph) -> None:
+        """The buffer becomes these columns."""
+        self.n = 0
+        self._reserve(len(x))
+        k = len(x)
+        self.x[:k], self.y[:k], self.d[:k], self.c[:k], self.ph[:k] = x, y, d, c, ph
+        self.n = k
+
+    def drop_head(self, m: int) -> None:
+        """Forget the first ``m`` samples (committed)."""
+        k = self.n - m
+        for a in (self.x, self.y, self.d, self.c, self.ph):
+            a[:k] = a[m : self.n]
+        self.n = k
+
+    def clear(self) -> None:
+        self.n = 0
+        self.length_m = 0.0
 
 
 def check_brakeable(free_space: FreeSpace, vehicle: Vehicle) -> None:
@@ -250,6 +377,12 @@ class TrajectoryShaper:
         self.horizon_m = float(horizon_m) if horizon_m is not None else 2.0 * brake + 5.0
         self.commit_m = max(self.horizon_m, 20.0)
         self._buf = _Buffer()
+        # scratch columns of the compiled re-timing (rows _SEG.._AY) and reversal flags
+        self._work = np.empty((_ROWS, len(self._buf.x)))
+        self._rev = np.empty(len(self._buf.x), dtype=np.bool_)
+        # phase names by id (the buffer holds ids), and ids by name
+        self._phases: list = []
+        self._phase_ids: dict = {}
         # speed, time and tangent of the first buffered sample, once fixed
         self._fixed: tuple[float, float, float, float] | None = None
         self._prev_xy = (math.nan, math.nan)
@@ -263,139 +396,152 @@ class TrajectoryShaper:
         self.midpoints = 0
 
     # -- input ------------------------------------------------------------------------
+    def _phase_id(self, phase) -> int:
+        pid = self._phase_ids.get(phase)
+        if pid is None:
+            pid = self._phase_ids[phase] = len(self._phases)
+            self._phases.append(phase)
+        return pid
+
     def _push(self, block: SampleBlock) -> None:
         x = np.asarray(block.east_m, dtype=np.float64)
         y = np.asarray(block.north_m, dtype=np.float64)
-        if not len(x):
+        k = len(x)
+        if not k:
             return
         b = self._buf
-        # drop samples that do not move (duplicates of the one before)
-        px = b.x[-1][-1] if b.x else self._prev_xy[0]
-        py = b.y[-1][-1] if b.y else self._prev_xy[1]
-        prev_x = np.concatenate(([px], x[:-1]))
-        prev_y = np.concatenate(([py], y[:-1]))
-        step = np.hypot(x - prev_x, y - prev_y)
+        # drop samples that do not move (duplicates of the one before); the previous
+        # point is the last buffered sample (NaN before the first)
+        px, py = self._prev_xy
+        dx = np.empty(k)
+        dy = np.empty(k)
+        dx[0] = x[0] - px
+        dy[0] = y[0] - py
+        np.subtract(x[1:], x[:-1], out=dx[1:])
+        np.subtract(y[1:], y[:-1], out=dy[1:])
+        step = np.hypot(dx, dy)
         keep = ~(step <= MIN_CHORD_M)  # NaN (very first sample) is kept
+        cov = block.coverage
+        down = block.down_m
         if not keep.all():
             # a dropped duplicate's coverage (never lower within a lap) goes to the kept
             # sample before it, which is the same point
-            cov = np.asarray(block.coverage, dtype=np.float64).copy()
+            cov = np.asarray(cov, dtype=np.float64).copy()
             for i in np.flatnonzero(~keep):
                 j = i - 1
                 while j >= 0 and not keep[j]:
                     j -= 1
                 if j >= 0:
                     cov[j] = max(cov[j], cov[i])
-                elif b.c:
-                    b.c[-1] = b.c[-1].copy()
-                    b.c[-1][-1] = max(b.c[-1][-1], cov[i])
-            block = SampleBlock(
-                block.t_s[keep], block.north_m[keep], block.east_m[keep], block.down_m[keep],
-                cov[keep], block.phase,
-            )  # fmt: skip
+                elif b.n:
+                    b.c[b.n - 1] = max(b.c[b.n - 1], cov[i])
             x, y, step = x[keep], y[keep], step[keep]
+            cov, down = cov[keep], np.asarray(down)[keep]
             if not len(x):
                 return
-        b.x.append(x)
-        b.y.append(y)
-        b.d.append(np.asarray(block.down_m, dtype=np.float64))
-        b.c.append(np.asarray(block.coverage, dtype=np.float64))
-        b.ph.append(np.full(len(x), block.phase, dtype=object))
+        b.append(x, y, down, cov, self._phase_id(block.phase))
         self._prev_xy = (float(x[-1]), float(y[-1]))
-        b.length_m += float(np.nansum(step))
+        total = float(step.sum())
+        if math.isnan(total):  # the very first sample has no step
+            total = float(np.nansum(step))
+        b.length_m += total
 
     # -- output -----------------------------------------------------------------------
+    def _scratch(self, n: int) -> None:
+        if self._work.shape[1] < n:
+            cap = max(n, 2 * self._work.shape[1])
+            self._work = np.empty((_ROWS, cap))
+            self._rev = np.empty(cap, dtype=np.bool_)
+
     def _process(self, final: bool) -> list[SampleBlock]:
         """Profile the buffer and commit its head. The first buffered sample's speed,
         time and tangent are fixed once an earlier window has committed the samples
-        before it (its speed is what their last interval's acceleration was made with)."""
+        before it (its speed is what their last interval's acceleration was made with).
+
+        The work is one compiled call (:func:`retime_kernel`) on the buffer's columns;
+        only the rare interval between two samples at rest comes back here, to get its
+        chord midpoint."""
         b = self._buf
-        if not b.x:
+        n = b.n
+        if not n:
             return []
-        x = np.concatenate(b.x)
-        y = np.concatenate(b.y)
-        d = np.concatenate(b.d)
-        c = np.concatenate(b.c)
-        ph = np.concatenate(b.ph)
-        n = len(x)
+        x, y, d, c, ph = b.x[:n], b.y[:n], b.d[:n], b.c[:n], b.ph[:n]
         if n == 1:  # a plan of one sample (after a commit the buffer keeps at least 3)
             if not final:
                 return []
+            x, y, d, c, ph = x.copy(), y.copy(), d.copy(), c.copy(), ph.copy()
             self._clear()
             zero = np.zeros(1)
             return self._split(zero.copy(), y, x, d, c, ph, zero, zero, zero, zero)
-        tx = np.empty(n)
-        ty = np.empty(n)
-        rev = np.zeros(n, dtype=np.bool_)
-        _tangents(x, y, tx, ty, rev, 0)
         if self._fixed is not None:
-            v0, t0, tx[0], ty[0] = self._fixed
-            rev[0] = False
+            v0, t0, ftx, fty = self._fixed
+            fixed = True
         else:
-            v0, t0 = 0.0, 0.0
-        v = np.empty(n)
-        for _ in range(3):
-            profile_kernel(
-                x, y, tx, ty, rev, v0, self.vmax, self.amax, self.jmax, self.delay,
-                *self.free_space.arrays, v,
-            )  # fmt: skip
+            v0, t0, ftx, fty = 0.0, 0.0, 0.0, 0.0
+            fixed = False
+        self._scratch(n)
+        w, rev = self._work, self._rev
+        args = (self.vmax, self.amax, self.jmax, self.delay, self.horizon_m,
+                *self.free_space.arrays, w, rev)  # fmt: skip
+        gaps, m = retime_kernel(x, y, n, True, final, fixed, v0, t0, ftx, fty, *args)
+        inserted = False
+        for it in range(3):
+            if not gaps:
+                break
             # an interval between two samples that must both be at rest (reversals, a
             # stop at the start or end, no room ahead) cannot be flown with one constant
             # acceleration: add its midpoint (on the chord, which is free), profile again
+            v = w[_V, :n]
             rest = v == 0.0
             gap = np.flatnonzero(rest[:-1] & rest[1:])
             if not final:
                 gap = gap[gap < n - 2]  # the buffer's provisional end is decided later
-            if not gap.size:
-                break
             at = gap + 1
             cx, cy = x[gap + 1] - x[gap], y[gap + 1] - y[gap]
             chord = np.hypot(cx, cy)
+            tx = np.insert(w[_TX, :n], at, cx / chord)
+            ty = np.insert(w[_TY, :n], at, cy / chord)
+            r = np.insert(rev[:n], at, False)
             x = np.insert(x, at, 0.5 * (x[gap] + x[gap + 1]))
             y = np.insert(y, at, 0.5 * (y[gap] + y[gap + 1]))
             d = np.insert(d, at, d[gap])
             c = np.insert(c, at, c[gap])
             ph = np.insert(ph, at, ph[gap])
-            tx = np.insert(tx, at, cx / chord)
-            ty = np.insert(ty, at, cy / chord)
-            rev = np.insert(rev, at, False)
             n = len(x)
-            v = np.empty(n)
             self.midpoints += int(gap.size)
-        t = np.empty(n)
-        vx = np.empty(n)
-        vy = np.empty(n)
-        ax = np.empty(n)
-        ay = np.empty(n)
-        timing_kernel(x, y, tx, ty, v, t0, t, vx, vy, ax, ay)
+            inserted = True
+            self._scratch(n)
+            w, rev = self._work, self._rev
+            w[_TX, :n], w[_TY, :n], rev[:n] = tx, ty, r
+            args = (*args[:-2], w, rev)
+            gaps, m = retime_kernel(x, y, n, False, final, fixed, v0, t0, ftx, fty, *args)
+            if it == 2 and gaps:  # still at rest twice in a row: time it as it is
+                m = n if final else min(_commit_count(w[_SEG], n, self.horizon_m), n - 3)
+                timing_kernel(w[_SEG], w[_TX], w[_TY], w[_V], n, t0,
+                              w[_T], w[_VX], w[_VY], w[_AX], w[_AY])  # fmt: skip
         if final:
             m = n
-            self._clear()
-        else:
-            # commit the samples more than ``horizon_m`` of path before the buffer's end;
-            # sample m (the first kept) then has its speed fixed
-            seg = np.hypot(np.diff(x), np.diff(y))
-            remaining = np.concatenate((np.cumsum(seg[::-1])[::-1], [0.0]))
-            m = int(np.count_nonzero(remaining > self.horizon_m))
-            m = min(m, n - 3)  # so both tangents of the interval after m are final
-            if m <= 0:
-                return []
-            self._fixed = (float(v[m]), float(t[m]), float(tx[m]), float(ty[m]))
-            b.x[:] = [x[m:]]
-            b.y[:] = [y[m:]]
-            b.d[:] = [d[m:]]
-            b.c[:] = [c[m:]]
-            b.ph[:] = [ph[m:]]
-            b.length_m = float(seg[m:].sum())
+        elif m <= 0:
+            return []
         sl = slice(0, m)
-        return self._split(
-            t[sl], y[sl], x[sl], d[sl], c[sl], ph[sl], vy[sl], vx[sl], ay[sl], ax[sl]
-        )
+        out = self._split(
+            w[_T, sl], y[sl], x[sl], d[sl], c[sl], ph[sl], w[_VY, sl], w[_VX, sl],
+            w[_AY, sl], w[_AX, sl],
+        )  # fmt: skip
+        if final:
+            self._clear()
+            return out
+        # sample m (the first kept) now has its speed fixed
+        self._fixed = (float(w[_V, m]), float(w[_T, m]), float(w[_TX, m]), float(w[_TY, m]))
+        if inserted:
+            b.replace(x[m:], y[m:], d[m:], c[m:], ph[m:])
+        else:
+            b.drop_head(m)
+        b.length_m = float(w[_SEG, m : n - 1].sum())
+        return out
 
     def _clear(self) -> None:
-        b = self._buf
-        b.x.clear(), b.y.clear(), b.d.clear(), b.c.clear(), b.ph.clear()
-        b.length_m = 0.0
+        self._buf.clear()
         self._fixed = None
 
     def _block(self, t, n, e, d, c, ph, vn, ve, an, ae) -> SampleBlock:
@@ -403,29 +549,34 @@ class TrajectoryShaper:
         if len(t):
             self.t_s = float(t[-1])
         return SampleBlock(
-            t_s=t, north_m=n, east_m=e, down_m=d, coverage=c, phase=str(ph[0] or "flow"),
-            vn_mps=vn, ve_mps=ve, an_mps2=an, ae_mps2=ae,
+            t_s=t, north_m=n, east_m=e, down_m=d, coverage=c,
+            phase=str(self._phases[ph] or "flow"), vn_mps=vn, ve_mps=ve, an_mps2=an,
+            ae_mps2=ae,
         )  # fmt: skip
 
     def _split(self, t, n, e, d, c, ph, vn, ve, an, ae) -> list[SampleBlock]:
-        """One block per run of equal phase, cut at the time limit."""
+        """One block per run of equal phase, cut at the time limit (copies: the columns
+        given are views of the shaper's buffers)."""
+        k = len(t)
         if self._t_max < math.inf:
             k = int(np.searchsorted(t, self._t_max, side="right"))
             if k < len(t):
                 self.finished = True
-                t, n, e, d, c, ph = t[:k], n[:k], e[:k], d[:k], c[:k], ph[:k]
-                vn, ve, an, ae = vn[:k], ve[:k], an[:k], ae[:k]
-        if not len(t):
+        if not k:
             return []
-        cuts = np.flatnonzero(ph[1:] != ph[:-1]) + 1
+        cuts = np.flatnonzero(ph[1:k] != ph[: k - 1]) + 1
+        if not len(cuts):
+            return [self._block(t[:k].copy(), n[:k].copy(), e[:k].copy(), d[:k].copy(),
+                                c[:k].copy(), int(ph[0]), vn[:k].copy(), ve[:k].copy(),
+                                an[:k].copy(), ae[:k].copy())]  # fmt: skip
         out = []
-        for lo, hi in zip(np.concatenate(([0], cuts)), np.concatenate((cuts, [len(t)])),
+        for lo, hi in zip(np.concatenate(([0], cuts)), np.concatenate((cuts, [k])),
                           strict=True):  # fmt: skip
             s = slice(int(lo), int(hi))
             out.append(
                 self._block(
-                    t[s].copy(), n[s].copy(), e[s].copy(), d[s].copy(), c[s].copy(), ph[s],
-                    vn[s].copy(), ve[s].copy(), an[s].copy(), ae[s].copy(),
+                    t[s].copy(), n[s].copy(), e[s].copy(), d[s].copy(), c[s].copy(),
+                    int(ph[s.start]), vn[s].copy(), ve[s].copy(), an[s].copy(), ae[s].copy(),
                 )
             )  # fmt: skip
         return out
