@@ -76,6 +76,26 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "(before/after under the same load, and whether the samples are identical)",
     )
     p.add_argument("--cache", default="out/bench_cache/tuning.json", help="'' to disable")
+    p.add_argument(
+        "--learned-only",
+        action="store_true",
+        help="score the cached studies' rows (thesis, chase, rays, tuned) with the learned "
+        "intruder of issue 14 and rewrite the report from the cache (--cache), nothing "
+        "re-tuned; rows already in --learned-cache are not run again",
+    )
+    p.add_argument(
+        "--learned-rows",
+        default="tuned,rays,chase,thesis",
+        help="with --learned-only: the rows to score, in this order per preset",
+    )
+    p.add_argument(
+        "--no-run", action="store_true", help="with --learned-only: report from the caches only"
+    )
+    p.add_argument(
+        "--learned-cache",
+        default="out/bench_cache/tuning_learned.pkl",
+        help="the learned intruder's scores per (preset, configuration, seeds)",
+    )
 
 
 # ------------------------------------------------------------------- configurations
@@ -181,6 +201,87 @@ def held_out(pool: Any, preset: str, configs: dict[str, dict[str, Any]], seeds: 
             "cap_s": prob.max_time_s,
         }
     return out
+
+
+#: the learned intruder's training flights (issue 14's eleven; neither the tuning seeds
+#: 1..K nor the held-out seeds 101.., which it is scored on)
+LEARNED_TRAIN_SEEDS = tuple(range(11, 22))
+LEARNED_ROWS = ("thesis", "chase", "rays", "tuned")
+
+
+def _canonical(cfg: dict[str, Any]) -> str:
+    """A configuration as sorted JSON (tuples as lists): the learned cache's key."""
+    return json.dumps(cfg, sort_keys=True, default=list)
+
+
+def learned_key(job: tuple[str, str, tuple[int, ...], tuple[int, ...]]) -> str:
+    import hashlib
+
+    preset, cfg, train, test = job
+    digest = hashlib.sha256(cfg.encode()).hexdigest()[:16]
+    return f"{preset}|{digest}|{train[0]}-{train[-1]}|{test[0]}-{test[-1]}"
+
+
+def learned_job(job: tuple[str, str, tuple[int, ...], tuple[int, ...]]) -> dict[str, Any]:
+    """One row's learned intruder (in a worker): the configuration flown to 90 % (the
+    table's stop and cap) on the training and the held-out seeds, the intruder trained on
+    the first and scored on the second (``learned_intruder_score`` asserts the split).
+    Also returns the held-out times to 90 %, which must be the table's (the same plans)."""
+    from uavchaos.planning.intruder import Track, learned_intruder_score
+    from uavchaos.planning.types import Sensor
+    from uavchaos.tuning.objective import run_seed
+
+    preset, cfg_json, train, test = job
+    t0 = time.perf_counter()
+    prob = problem_for(preset, ("time", "learned"))  # "learned": the tracks come back
+    cfg = json.loads(cfg_json)
+    tracks, t90 = {}, {}
+    for seed in (*train, *test):
+        r = run_seed((prob, cfg, seed))
+        if r.error or r.track is None:
+            raise RuntimeError(f"{preset} seed {seed}: {r.error}")
+        tracks[seed], t90[seed] = r.track, r.t_target_s
+    score = learned_intruder_score(
+        lambda s: Track(*tracks[s]), prob.env, Sensor(**prob.sensor), train, test
+    )
+    return {
+        "score": score.as_dict(),
+        "t90_s": [t90[s] for s in test],
+        "wall_s": time.perf_counter() - t0,
+    }
+
+
+def learned_configs(results: dict[str, Any], preset: str) -> dict[str, dict[str, Any]]:
+    """The rows of ``preset``'s table line as configurations (the tuned one: the study's)."""
+    return {
+        "thesis": thesis_config(preset),
+        "chase": chase_config(),
+        "rays": rays_config(),
+        "tuned": results[preset]["tuned"],
+    }
+
+
+def learned_jobs(
+    results: dict[str, Any], presets: list[str], rows: list[str]
+) -> list[tuple[str, str, tuple[int, ...], tuple[int, ...]]]:
+    jobs = []
+    for preset in presets:
+        if preset not in results:
+            continue
+        test = tuple(range(101, 101 + len(results[preset]["held"]["tuned"]["times"])))
+        cfgs = learned_configs(results, preset)
+        for row in rows:
+            jobs.append((preset, _canonical(cfgs[row]), LEARNED_TRAIN_SEEDS, test))
+    return jobs
+
+
+def load_learned(path: str) -> dict[str, Any]:
+    import pickle
+
+    if not path or not Path(path).exists():
+        return {}
+    with open(path, "rb") as fh:
+        return pickle.load(fh)
 
 
 def tune_preset(pool: Any, preset: str, args: argparse.Namespace) -> dict[str, Any]:
@@ -684,8 +785,34 @@ def _settings(cfg: dict[str, Any]) -> str:
     return ", ".join(parts)
 
 
-def report(results: dict[str, dict[str, Any]], args: argparse.Namespace, extra: str) -> str:
+def _learned_cell(
+    learned: dict[str, Any], results: dict[str, Any], preset: str, row: str
+) -> tuple[str, str | None]:
+    """(the learned intruder's 30 s error / stay of a table cell or "-", a problem with
+    it: None, "missing", or "times differ" when its plans are not the table's)."""
+    if row not in results[preset]["held"]:
+        return "-", None
+    (job,) = learned_jobs(results, [preset], [row])
+    got = learned.get(learned_key(job))
+    if got is None:
+        return "-", "missing"
+    h30 = next(h for h in got["score"]["horizons"] if abs(h["horizon_s"] - 30.0) < 1e-9)
+    cell = f"{h30['error_over_stay']:.2f}"
+    if got["t90_s"] != results[preset]["held"][row]["times"]:
+        return cell + " (other plans)", "times differ"
+    return cell, None
+
+
+def report(
+    results: dict[str, dict[str, Any]],
+    args: argparse.Namespace,
+    extra: str,
+    learned: dict[str, Any] | None = None,
+) -> str:
+    learned = learned or {}
     rows, settings_rows = [], []
+    missing: list[str] = []
+    differ: list[str] = []
     met = 0
     for preset in PRESETS:
         r = results.get(preset)
@@ -703,7 +830,16 @@ def report(results: dict[str, dict[str, Any]], args: argparse.Namespace, extra: 
         unsafe = sum(h[k]["unsafe"] for k in h)
         row = [preset, f"{r['sensing_m']:g}"]
         for k in ("thesis", *HAND_SET, "tuned"):
-            row += [_fmt(h[k]["times"], cap), _unp(h[k]["scores"])] if k in h else ["-", "-"]
+            cell, problem = _learned_cell(learned, results, preset, k)
+            if problem == "missing":
+                missing.append(f"{preset} {k}")
+            elif problem is not None:
+                differ.append(f"{preset} {k}")
+            row += (
+                [_fmt(h[k]["times"], cap), _unp(h[k]["scores"]), cell]
+                if k in h
+                else ["-", "-", "-"]
+            )
         row += [
             f"{100 * chase_gain:+.1f} %",
             f"{100 * gain:+.1f} % ({best})" + (" **met**" if ok else ""),
@@ -741,8 +877,14 @@ def report(results: dict[str, dict[str, Any]], args: argparse.Namespace, extra: 
             "### Time to 90 % on held-out seeds: median [IQR] (s), and unpredictability",
             "`unp.`: the best of the existing observers' (constant velocity, circle, "
             'pattern-aware) median 30 s error over the error of "stays where it is" '
-            "(higher: less predictable; these studies ran before the learned intruder of "
-            "issue 14 landed: docs/results/unpredictability.md scores planners with it). "
+            "(higher: less predictable). `learned 30 s`: the learned intruder's (issue 14, "
+            "docs/unpredictability.md) median 30 s error over the stay error, trained on "
+            f"the same configuration flown to 90 % with seeds {LEARNED_TRAIN_SEEDS[0]}.."
+            f"{LEARNED_TRAIN_SEEDS[-1]} and scored on the held-out flights {held} (the "
+            "same plans as the times: checked, seed by seed); these studies ran before it "
+            "landed, so it scores their rows afterwards (`uavchaos bench tuning "
+            "--learned-only`, nothing re-tuned; `-`: not scored yet, named below the "
+            "table). "
             "`tuned vs chase`: 1 - tuned median / chase median; `tuned vs best "
             "hand-set`: against the faster of the chase and the rays technique with its "
             "defaults (issue 10, the newest technique; a warm start only where `--warm` names "
@@ -754,12 +896,16 @@ def report(results: dict[str, dict[str, Any]], args: argparse.Namespace, extra: 
                     "sensor m",
                     "thesis (Table 3)",
                     "unp.",
+                    "learned 30 s",
                     "best hand-set chase",
                     "unp.",
+                    "learned 30 s",
                     "rays (defaults)",
                     "unp.",
+                    "learned 30 s",
                     "tuned",
                     "unp.",
+                    "learned 30 s",
                     "tuned vs chase",
                     "tuned vs best hand-set",
                     "unsafe",
@@ -768,7 +914,20 @@ def report(results: dict[str, dict[str, Any]], args: argparse.Namespace, extra: 
             ),
             "Goal (tuned >= 10 % faster than the best hand-set configuration on held-out "
             f"seeds): met on "
-            f"**{met} of {n}** presets.",
+            f"**{met} of {n}** presets."
+            + (
+                f" Learned intruder not scored yet ({len(missing)} of {4 * n} cells): "
+                + ", ".join(missing)
+                + "."
+                if missing
+                else ""
+            )
+            + (
+                " Learned intruder on other plans than the times' (the planner changed "
+                "since the study; marked): " + ", ".join(differ) + "."
+                if differ
+                else ""
+            ),
             "### Tuned parameters",
             "`tuning value`: the tuned trial's median over the tuning seeds; `warm`: the "
             "warm-start configurations' values on the same seeds (the first trials).",
@@ -791,6 +950,8 @@ def report(results: dict[str, dict[str, Any]], args: argparse.Namespace, extra: 
 def run(args: argparse.Namespace) -> int:
     if args.speed_only:
         return _speed_only(args)
+    if args.learned_only:
+        return _learned_only(args)
     from uavchaos.tuning.executor import open_executor
 
     presets = PRESETS if args.presets == "all" else [p.strip() for p in args.presets.split(",")]
@@ -853,6 +1014,37 @@ def _speed_only(args: argparse.Namespace) -> int:
     return 0
 
 
+def _learned_only(args: argparse.Namespace) -> int:
+    """``--learned-only``: the learned intruder on the cached studies' rows (the tuned
+    configurations from the cache, the hand-set ones from this file), into
+    ``--learned-cache`` after every row, then the report rewritten from the caches."""
+    from uavchaos.bench._report import run_cached
+    from uavchaos.errors import InvalidInputError
+
+    cache_path = Path(args.cache) if args.cache else None
+    if cache_path is None or not cache_path.exists():
+        raise InvalidInputError("--learned-only", f"needs the cached studies ({args.cache!r})")
+    results = json.loads(cache_path.read_text())
+    presets = PRESETS if args.presets == "all" else [p.strip() for p in args.presets.split(",")]
+    rows = [r.strip() for r in args.learned_rows.split(",") if r.strip()]
+    for r in rows:
+        if r not in LEARNED_ROWS:
+            raise InvalidInputError("--learned-rows", f"unknown {r!r}; one of {LEARNED_ROWS}")
+    jobs = learned_jobs(results, presets, rows)
+
+    def progress(job: tuple[Any, ...], got: dict[str, Any]) -> str:
+        h = next(h for h in got["score"]["horizons"] if abs(h["horizon_s"] - 30.0) < 1e-9)
+        return f"  {job[0]}: 30 s error / stay {h['error_over_stay']:.2f} ({got['wall_s']:.0f} s)"
+
+    if args.learned_cache:
+        run_cached(
+            jobs, learned_job, learned_key, args.workers, Path(args.learned_cache),
+            run=not args.no_run, announce="learned intruder (bench tuning)", progress=progress,
+        )  # fmt: skip
+    _write_report(results, args)
+    return 0
+
+
 def _write_report(results: dict[str, Any], args: argparse.Namespace) -> None:
     extra = []
     measured = results.get("_measured")
@@ -869,6 +1061,6 @@ def _write_report(results: dict[str, Any], args: argparse.Namespace) -> None:
             "twice the rate."
         )
         extra.append(_speed_text(measured["speed"]))
-    text = report(results, args, "\n\n".join(extra))
+    text = report(results, args, "\n\n".join(extra), load_learned(args.learned_cache))
     write_section("tuning.md", args.section, text, title="Tuning: the thesis' future work")
     print(f"wrote {RESULTS_DIR / 'tuning.md'}", flush=True)
