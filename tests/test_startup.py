@@ -13,15 +13,16 @@ import subprocess
 import sys
 
 SCRIPT = """
-import json, os, sys
+import gc, json, os, sys
 from uavchaos.cli import main
-rc = main(sys.argv[1:])
+rc = main()  # the command line: sys.argv[1:]
 blas = os.environ.get("OPENBLAS_NUM_THREADS")
-print(json.dumps({"rc": rc, "modules": sorted(sys.modules), "blas": blas}))
+gc_ = [gc.isenabled(), gc.get_freeze_count()]
+print(json.dumps({"rc": rc, "modules": sorted(sys.modules), "blas": blas, "gc": gc_}))
 """
 
 
-def _plan_modules(*flags: str) -> tuple[int, set[str], str, str | None]:
+def _plan_modules(*flags: str) -> tuple[int, set[str], str, str | None, list]:
     out = (
         subprocess.run(
             [sys.executable, "-c", SCRIPT, "plan", "--preset", "50m-0obs", "--quiet", *flags],
@@ -33,19 +34,35 @@ def _plan_modules(*flags: str) -> tuple[int, set[str], str, str | None]:
         .splitlines()
     )
     res = json.loads(out[-1])
-    return res["rc"], set(res["modules"]), out[0], res["blas"]
+    return res["rc"], set(res["modules"]), out[0], res["blas"], res["gc"]
 
 
 def test_plain_plan_imports_only_what_it_runs():
-    rc, modules, line, blas = _plan_modules("--max-time", "30")
+    rc, modules, line, blas, gc_ = _plan_modules("--max-time", "30")
     assert rc == 0 and line.startswith("arnold on 50m-0obs:")
     loaded = {m for m in modules if m.split(".")[0] in ("matplotlib", "fastapi", "optuna")}
     loaded |= {m for m in modules if m.startswith(("scipy.ndimage", "uavchaos.bench"))}
     loaded |= {m for m in modules if m.startswith(("uavchaos.tuning", "uavchaos.cli.fly"))}
+    # numba's BLAS probe is answered without SciPy's linear algebra (cli/startup.py)
+    loaded |= {m for m in modules if m.startswith(("scipy.linalg", "numpy.f2py"))}
     assert not loaded
+    assert "numba.np.arraymath" in modules  # numba's CPU target was set up
     assert "uavchaos.planning.techniques.zoning.frontier" in modules  # registry still loaded
     # no OpenBLAS worker threads for a plan, unless the user asked for them
     assert blas == os.environ.get("OPENBLAS_NUM_THREADS", "1")
+    # the collector is on again after the start-up, its objects frozen (cli.resume_gc)
+    assert gc_[0] and gc_[1] > 50_000
+
+
+def test_plan_called_in_a_program_freezes_none_of_its_objects(capsys):
+    import gc
+
+    from uavchaos.cli import main
+
+    frozen = gc.get_freeze_count()
+    assert main(["plan", "--preset", "50m-0obs", "--quiet", "--max-time", "5"]) == 0
+    assert gc.isenabled() and gc.get_freeze_count() == frozen
+    assert capsys.readouterr().out.startswith("arnold on 50m-0obs:")
 
 
 def test_bench_tuning_speed_only_needs_the_cached_studies(tmp_path):
@@ -77,3 +94,48 @@ def test_bench_tuning_speed_text_renders_old_and_new_measurements():
     assert "| " + " | ".join(PHASES_HEADER) + " |" in new
     assert "| 200m-0obs, 4 m | 366,411 | 0.45 s (0.5) | 0.50 s | 1.4 s (1.5) | 1.50 s |" in new
     assert "Load average 0.5 before and 1.2 after" in new
+
+
+NUMBA_PROBE = """
+import json, sys
+if sys.argv[1] == "start":
+    from uavchaos.cli.startup import start_numba
+    assert start_numba()
+    assert "scipy.linalg" not in sys.modules
+from numba.core.registry import cpu_target
+cpu_target.target_context.refresh()  # numba's own set-up (its first dispatch), if not done
+from numba.np import arraymath
+out = {"blas": arraymath._HAVE_BLAS, "linalg": "scipy.linalg" in sys.modules}
+if sys.argv[1] == "start":  # np.dot (BLAS) still compiles: numba imports SciPy's BLAS then
+    import numba
+    import numpy as np
+    out["dot"] = float(numba.njit(lambda a, b: np.dot(a, b))(np.arange(3.0), np.arange(3.0)))
+    out["linalg"] = "scipy.linalg.cython_blas" in sys.modules
+print(json.dumps(out))
+"""
+
+
+def _probe(mode: str) -> dict:
+    out = subprocess.run(
+        [sys.executable, "-c", NUMBA_PROBE, mode], capture_output=True, text=True, check=True
+    )
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_start_numba_answers_the_blas_probe_as_numba_does():
+    from uavchaos.cli.startup import scipy_has_cython_blas
+
+    own, ours = _probe("numba"), _probe("start")
+    # the flag numba's probe sets (importing scipy.linalg.cython_blas) is the one
+    # start_numba finds on disk without importing it
+    assert ours["blas"] is own["blas"] is scipy_has_cython_blas() is own["linalg"]
+    assert ours["dot"] == 5.0 and ours["linalg"]
+
+
+def test_start_numba_does_nothing_once_numba_is_set_up():
+    from numba.core.registry import cpu_target
+
+    from uavchaos.cli.startup import start_numba
+
+    cpu_target.target_context.refresh()
+    assert start_numba() is False

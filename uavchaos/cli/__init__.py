@@ -47,23 +47,33 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
 
 
 _gc_paused = False
+_gc_freeze = False
 
 
 def resume_gc() -> None:
     """Turn the cyclic garbage collector on again if :func:`main` paused it for the
-    start-up of a plan (a no-op otherwise)."""
-    global _gc_paused
+    start-up of a plan (a no-op otherwise). In a fresh process the objects made until
+    then (modules, numba's types, the planner) are first moved to the permanent
+    generation (``gc.freeze``): they live as long as the process, and the collections a
+    plan's blocks trigger would otherwise walk all ~200,000 of them again and again
+    (0.07-0.1 s of a fresh 200m-0obs plan)."""
+    global _gc_paused, _gc_freeze
     if _gc_paused:
-        _gc_paused = False
+        if _gc_freeze:
+            gc.freeze()
+        _gc_paused = _gc_freeze = False
         gc.enable()
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    global _gc_paused
+    global _gc_paused, _gc_freeze
+    # the command line of a new process (the console script, python -m uavchaos), not
+    # main([...]) called by a program or a test
+    command_line = argv is None and "numpy" not in sys.modules
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] == ["plan"] and "numpy" not in sys.modules:
         # a plan does no BLAS work: one OpenBLAS thread, so that numpy's and SciPy's
-        # OpenBLAS (SciPy's loaded by numba's start-up) start no worker threads, which
+        # OpenBLAS (if SciPy's is loaded) start no worker threads, which
         # spin at start-up; ~0.15 s of a fresh plan on a busy machine (docs/tuning.md)
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     # start-up of a plan (imports, numba's set-up, the planner) makes hundreds of
@@ -72,6 +82,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if argv[:1] == ["plan"] and gc.isenabled():
         gc.disable()
         _gc_paused = True
+        _gc_freeze = command_line  # never freeze a calling program's objects
     try:
         parser = build_parser(argv[0] if argv and argv[0] in SUBCOMMANDS else None)
         args = parser.parse_args(argv)

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from uavchaos.cli import CLIError, resume_gc
+from uavchaos.cli.startup import start_numba
 from uavchaos.errors import InvalidInputError
 from uavchaos.planning.options import (
     VALUE_MODELS,
@@ -321,6 +322,7 @@ def build_planner(args: argparse.Namespace):
 
     env = build_environment(args)
     vehicle, sensor, config, stop = value_types(args)
+    start_numba()  # numba's set-up without SciPy's linear algebra (cli/startup.py)
     return make_planner(env, vehicle, sensor, config, stop)
 
 
@@ -564,6 +566,7 @@ def build_fleet(args: argparse.Namespace):
         raise InvalidInputError(flags.get(exc.field, "--deconfliction"), exc.reason) from None
     env = build_environment(args)
     vehicle, sensor, config, stop = value_types(args)
+    start_numba()  # numba's set-up without SciPy's linear algebra (cli/startup.py)
     if args.vehicles is not None:
         flag = "--vehicles"
         if not 1 <= args.vehicles <= MAX_VEHICLES:
