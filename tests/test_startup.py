@@ -47,11 +47,39 @@ def test_plain_plan_imports_only_what_it_runs():
     loaded |= {m for m in modules if m.startswith(("scipy.linalg", "numpy.f2py"))}
     assert not loaded
     assert "numba.np.arraymath" in modules  # numba's CPU target was set up
-    assert "uavchaos.planning.techniques.zoning.frontier" in modules  # registry still loaded
+    # no technique named and no --extra: the technique modules are not imported
+    assert not {m for m in modules if m.startswith("uavchaos.planning.techniques.")} - {
+        "uavchaos.planning.techniques.contract"
+    }
     # no OpenBLAS worker threads for a plan, unless the user asked for them
     assert blas == os.environ.get("OPENBLAS_NUM_THREADS", "1")
     # the collector is on again after the start-up, its objects frozen (cli.resume_gc)
     assert gc_[0] and gc_[1] > 50_000
+
+
+def test_a_technique_or_an_extra_key_loads_the_registry():
+    # (a technique named needs its module: every technique test runs that case)
+    rc, modules, line, _, _ = _plan_modules("--max-time", "5", "--extra", "zone_policy=density")
+    assert rc == 0 and line.startswith("arnold on 50m-0obs:")
+    assert "uavchaos.planning.techniques.zoning.technique" in modules
+
+
+def test_the_plain_planner_skips_only_what_the_registry_would_accept():
+    # validate_techniques skips the registry when no technique is named and extra is
+    # empty: what it skips is every model's check of its defaults, which must pass
+    from uavchaos.errors import InvalidInputError
+    from uavchaos.planning.planner import PlannerConfig
+    from uavchaos.planning.techniques import build_techniques, option_models
+
+    for model in option_models().values():
+        model.from_extra({})
+    assert build_techniques(PlannerConfig()) == []
+    try:
+        PlannerConfig(extra={"no_such_key": 1})
+    except InvalidInputError as exc:
+        assert exc.field == "planner.extra.no_such_key"
+    else:
+        raise AssertionError("an unknown extra key was accepted")
 
 
 def test_plan_called_in_a_program_freezes_none_of_its_objects(capsys):

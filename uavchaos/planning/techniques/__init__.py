@@ -91,6 +91,10 @@ def check_extra(extra: Mapping[str, Any]) -> None:
 
 
 def validate_techniques(config: PlannerConfig) -> None:
+    if not config.techniques and not config.extra:
+        # nothing to check (every model's defaults are valid) and nothing to build: the
+        # plain planner does not import the technique modules (start-up, docs/tuning.md)
+        return
     _load()
     seen = set()
     for name in config.techniques:
@@ -110,6 +114,8 @@ def build_techniques(config: PlannerConfig) -> list[Technique]:
     """Instantiate the configured techniques; a bad option value (in ``config.extra``)
     becomes an :class:`InvalidInputError` naming ``planner.extra``, not a bare
     ``ValueError`` from deep inside a technique."""
+    if not config.techniques:
+        return []
     _load()
     out = []
     for name in config.techniques:
