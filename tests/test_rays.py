@@ -13,7 +13,7 @@ from uavchaos.errors import InvalidInputError
 from uavchaos.planning.coverage import CoverageGrid, mark_segment
 from uavchaos.planning.environment import Environment, get_preset
 from uavchaos.planning.planner import PlannerConfig, make_planner
-from uavchaos.planning.techniques.rays import best_cut, leg_time, ray_entries
+from uavchaos.planning.techniques.rays import best_cut, fillet_arc, leg_time, ray_entries
 from uavchaos.planning.types import Sensor, StopCondition, Vehicle
 
 
@@ -188,3 +188,74 @@ def test_ray_spread_picks_among_distinct_headings():
     assert [r[1] for r in best_spread(rays, 2, math.pi / 2)] == [0.0, 3.0]
     assert _angle(0.1, 2 * math.pi - 0.1) == pytest.approx(0.2)
     assert _angle(0.0, math.pi) == pytest.approx(math.pi)
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    theta_in=st.floats(-math.pi, math.pi),
+    turn=st.floats(0.05, 3.0) | st.floats(-3.0, -0.05),
+    r=st.floats(0.3, 40.0),
+)
+def test_fillet_arc_is_tangent_to_both_legs(theta_in, turn, r):
+    """The rounded corner: on one circle of radius r, from the tangent point on the first
+    leg to the one on the second, each t = r tan(phi / 2) from the corner, points at most
+    one step apart, and tangent to both legs at its ends."""
+    ex, ey, step = 10.0, -5.0, 1.0
+    theta_out = theta_in + turn
+    phi = abs(turn)
+    t = r * math.tan(0.5 * phi)
+    xs, ys = fillet_arc(ex, ey, theta_in, theta_out, t, r, step)
+    ui = np.array([math.cos(theta_in), math.sin(theta_in)])
+    uo = np.array([math.cos(theta_out), math.sin(theta_out)])
+    np.testing.assert_allclose([xs[0], ys[0]], np.array([ex, ey]) - t * ui, atol=1e-9)
+    np.testing.assert_allclose([xs[-1], ys[-1]], np.array([ex, ey]) + t * uo, atol=1e-6 * (1 + t))
+    side = math.copysign(1.0, turn)
+    centre = np.array([xs[0], ys[0]]) + side * r * np.array([-ui[1], ui[0]])
+    np.testing.assert_allclose(np.hypot(xs - centre[0], ys - centre[1]), r, rtol=1e-6)
+    assert np.hypot(np.diff(xs), np.diff(ys)).max() <= step + 1e-9
+    # tangent at the ends: the first and last chords point along the legs
+    first = np.array([xs[1] - xs[0], ys[1] - ys[0]])
+    last = np.array([xs[-1] - xs[-2], ys[-1] - ys[-2]])
+    if len(xs) > 3:
+        assert first @ ui > 0.9 * np.linalg.norm(first) * math.cos(0.5 * step / r)
+        assert last @ uo > 0.9 * np.linalg.norm(last) * math.cos(0.5 * step / r)
+
+
+def _slow_share(res, vehicle) -> float:
+    v = np.hypot(res.vn_mps, res.ve_mps)
+    dt = np.diff(res.t_s)
+    return float(dt[v[:-1] < 0.5 * vehicle.speed_mps].sum() / dt.sum())
+
+
+def test_rounded_turns_fly_faster_and_stay_trackable():
+    """``ray_fillet_m``: a multicopter rounds the corners between legs (arcs flown at
+    sqrt(a r)) instead of stopping at each; the plan keeps the multicopter contract (speed,
+    acceleration, braking envelope in the free region: obstacles included) and spends less
+    of its time below half speed; the unicycle ignores the option (turns are free)."""
+    from tests.test_trajectory import check_trackable
+
+    env = Environment.rectangle(150.0, 120.0, start_ne=(3.0, 3.0))
+    env = Environment(env.area, [env.area.centroid.buffer(15.0)], (3.0, 3.0), name="ring")
+    vehicle = Vehicle(speed_mps=8.0, model="multicopter")
+    slow = {}
+    for fillet in ("none", "auto"):
+        shares, fillets = [], 0
+        for seed in (1, 2, 4):
+            cfg = PlannerConfig(
+                system="arnold", index=3, transit="logistic", c=1.0, block_steps=301,
+                seed=seed, techniques=("orientation", "rays"), extra={"ray_fillet_m": fillet},
+            )  # fmt: skip
+            p = make_planner(env, vehicle, Sensor(range_m=4.0, model="footprint"), cfg,
+                             StopCondition(0.9, max_time_s=3000.0))  # fmt: skip
+            res = p.run()
+            fillets += next(t for t in p.techniques if t.name == "rays").fillets
+            check_trackable(res, vehicle, env.free_geometry)
+            assert res.times_to_target.get(0.9) is not None
+            shares.append(_slow_share(res, vehicle))
+        assert (fillets > 0) == (fillet == "auto")
+        slow[fillet] = float(np.median(shares))
+    assert slow["auto"] < slow["none"]
+    uni = [
+        _rays_plan("unicycle", 2, extra={"ray_fillet_m": f})[1].north_m for f in ("none", "auto")
+    ]
+    assert np.array_equal(uni[0], uni[1])

@@ -45,17 +45,20 @@ import numpy as np
 from numba import njit
 from pydantic import Field
 
+from uavchaos.planning.coverage import mark_segment
 from uavchaos.planning.freespace import first_crossing, point_in_free
 from uavchaos.planning.options import Float, Int, option, with_defaults
 from uavchaos.planning.techniques import register
 from uavchaos.planning.techniques.contract import PlannerView
-from uavchaos.planning.techniques.transit import fly
+from uavchaos.planning.techniques.transit import first_blocked, fly
 from uavchaos.planning.techniques.zoning.technique import MapZoning, ZoningOptions
 from uavchaos.planning.types import SampleBlock
 from uavchaos.systems import get_system
 from uavchaos.systems.dispatch import map_id, map_step
 
 MODEL_THESIS = 0
+#: a rounded turn tighter than this is flown as a stop and a turn on the spot
+MIN_FILLET_RADIUS_M = 0.25
 
 
 class _RayFields(ZoningOptions):
@@ -95,6 +98,16 @@ class _RayFields(ZoningOptions):
     ray_straight_deg: Float = option(
         5.0, ge=0, le=180, unit="deg", doc="a heading change up to this costs no turn"
     )
+    ray_fillet_m: Literal["auto", "none"] | None | Annotated[Float, Field(ge=0, le=1e4)] = (
+        option(
+            "none", unit="m",
+            accepts='"auto", "none" (or null) or a number of metres in [0, 10000]',
+            doc="turns at speed: the next leg is chosen before this leg ends and the corner "
+            "is rounded by an arc whose tangents are at most this long (auto: a "
+            "multicopter's full-speed turn radius speed^2 / max_accel, the unicycle none; "
+            "none or 0: every turn at rest)",
+        )
+    )  # fmt: skip
 
 
 #: the fallback transit is the chase's (nearest uncovered region)
@@ -255,6 +268,14 @@ class RayChase(MapZoning):
         self.accel_opt = o.ray_accel_mps2
         self.straight_rad = math.radians(o.ray_straight_deg)
         self.spread_rad = math.radians(o.ray_spread_deg)
+        self.fillet_opt = o.ray_fillet_m
+        self.fillet_m = 0.0
+        self.full_radius_m = 0.0
+        #: the next leg, chosen before this one ended: (heading, length, start x, start y,
+        #: planner samples emitted when it was chosen); used only if nothing flew since
+        self._pending: tuple[float, float, float, float, int] | None = None
+        self.fillets = 0
+        self._hold = 0.0  # while a corner's next leg is chosen: the held stretch (m)
         self.rays = 0
         self.fallbacks = 0
         self._heading: float | None = None
@@ -292,6 +313,18 @@ class RayChase(MapZoning):
             self.turn_s = float(self.turn_opt)
         cell = planner.grid.cell_m
         self.min_m = 2.0 * cell if self.min_opt == "auto" else float(self.min_opt)
+        v = float(planner.vehicle.speed_mps)
+        a = float(planner.vehicle.max_accel_mps2)
+        self.full_radius_m = v * v / a if dyn and a > 0 else 0.0
+        self.speed_mps, self.accel_mps2 = v, a
+        if self.fillet_opt == "auto":
+            self.fillet_m = self.full_radius_m
+        elif self.fillet_opt in (None, "none"):
+            self.fillet_m = 0.0
+        else:
+            self.fillet_m = float(self.fillet_opt)
+        if not dyn:  # the unicycle turns for free: nothing to round
+            self.fillet_m = 0.0
 
     def _u(self) -> float:
         """The next map iterate, as a number in [0, 1) (module doc, step 1)."""
@@ -324,7 +357,9 @@ class RayChase(MapZoning):
         """One leg: the best of the chaotic rays, else the chase's transit."""
         if self._map_state is None:  # unpickled before on_start, or never started
             self.on_start(planner)
-        leg = self.choose(planner)
+        leg = self._take_pending(planner)
+        if leg is None:
+            leg = self.choose(planner)
         if leg is None:
             self.fallbacks += 1
             gen = super().transit(planner)
@@ -337,14 +372,15 @@ class RayChase(MapZoning):
                 yield block
         theta, length = leg
         x0, y0 = float(planner.pos[0]), float(planner.pos[1])
-        xs = np.array([x0 + length * math.cos(theta)])
-        ys = np.array([y0 + length * math.sin(theta)])
-        v, dt = planner.vehicle.speed_mps, planner.config.dt_s
-        for block in fly(planner, xs, ys, max_step_m=v * dt):
-            yield block
-            if planner.stopped():
-                return True
+        ux, uy = math.cos(theta), math.sin(theta)
+        hold = min(self.fillet_m, 0.5 * length)  # flown once the next leg is known
+        if not (yield from self._fly_to(planner, x0 + (length - hold) * ux,
+                                        y0 + (length - hold) * uy)):  # fmt: skip
+            return True
         self._heading = theta
+        if hold > 0.0:
+            if not (yield from self._round_corner(planner, theta, length, x0, y0, hold)):
+                return True
         self.rays += 1
         self.transits += 1
         for tech in planner.techniques:
@@ -353,13 +389,92 @@ class RayChase(MapZoning):
                 hook(planner)
         return True
 
+    def _fly_to(
+        self, planner: PlannerView, x: float, y: float
+    ) -> Generator[SampleBlock, None, bool]:
+        """Fly straight to (x, y); False once the planner's stop condition holds."""
+        px, py = float(planner.pos[0]), float(planner.pos[1])
+        if math.hypot(x - px, y - py) <= 1e-9:
+            return not planner.stopped()
+        v, dt = planner.vehicle.speed_mps, planner.config.dt_s
+        for block in fly(planner, np.array([x]), np.array([y]), max_step_m=v * dt):
+            yield block
+            if planner.stopped():
+                return False
+        return True
+
+    def _take_pending(self, planner: PlannerView) -> tuple[float, float] | None:
+        """The leg chosen at the last corner, if the vehicle is where it starts."""
+        pending, self._pending = self._pending, None
+        if pending is None:
+            return None
+        theta, length, x, y, seq = pending
+        here = (float(planner.pos[0]), float(planner.pos[1]))
+        if seq != planner.samples_emitted or math.hypot(here[0] - x, here[1] - y) > 1e-9:
+            return None
+        return theta, length
+
+    def _round_corner(
+        self, planner: PlannerView, theta: float, length: float, x0: float, y0: float,
+        hold: float,
+    ) -> Generator[SampleBlock, None, bool]:  # fmt: skip
+        """The last ``hold`` metres of the leg (x0, y0) + [0, length] along ``theta``:
+        choose the next leg from the leg's end E as if the leg were flown to E (the held
+        stretch marked on a copy of the map), then round the corner E by a circular arc
+        tangent to both legs (tangents t = r tan(phi / 2) <= ``hold``, half the next leg,
+        and the full-speed radius; the trajectory then flies it at up to sqrt(a r)), if
+        the arc lies in the free region; else fly to E and turn there at rest. The next
+        leg is kept for the next ``transit`` call. False once the planner stops."""
+        ux, uy = math.cos(theta), math.sin(theta)
+        ex, ey = x0 + length * ux, y0 + length * uy
+        grid = planner.grid
+        covered = grid.covered.copy()
+        px, py = float(planner.pos[0]), float(planner.pos[1])
+        mark_segment(px, py, ex, ey, covered, grid.free, grid.meta)
+        self._hold = hold
+        nxt = self.choose(planner, origin=(ex, ey), covered=covered)
+        self._hold = 0.0
+        fillet = None
+        rounded = None if nxt is None else self._fillet(_angle(nxt[0], theta), hold, nxt[1])
+        if nxt is not None and rounded is not None:
+            t, r, _ = rounded
+            step_m = planner.vehicle.speed_mps * planner.config.dt_s
+            fillet = fillet_arc(ex, ey, theta, nxt[0], t, r, step_m)
+            edges, bstart, bidx, bmeta = planner.free_space.arrays
+            if first_blocked(fillet[0], fillet[1], edges, bstart, bidx, bmeta)[0] >= 0:
+                fillet = None
+            else:
+                nxt = (nxt[0], nxt[1] - t)
+        if fillet is None:
+            if not (yield from self._fly_to(planner, ex, ey)):
+                return False
+        else:
+            xs, ys = fillet
+            if not (yield from self._fly_to(planner, float(xs[0]), float(ys[0]))):
+                return False
+            for block in fly(planner, xs[1:], ys[1:], phase="transit"):
+                yield block
+                if planner.stopped():
+                    return False
+            self.fillets += 1
+            self._heading = nxt[0] if nxt is not None else theta
+        if nxt is not None:
+            here = (float(planner.pos[0]), float(planner.pos[1]))
+            self._pending = (nxt[0], nxt[1], here[0], here[1], planner.samples_emitted)
+        return True
+
     def __getstate__(self) -> dict:
         state = super().__getstate__()
         state["_stamp"] = state["_entries"] = None  # scratch, rebuilt on the next leg
         return state
 
-    def choose(self, planner: PlannerView) -> tuple[float, float] | None:
-        """(heading, length) of the leg to fly, or None when no ray gains a cell."""
+    def choose(
+        self, planner: PlannerView, origin: tuple[float, float] | None = None,
+        covered: np.ndarray | None = None,
+    ) -> tuple[float, float] | None:  # fmt: skip
+        """(heading, length) of the leg to fly from ``origin`` (default: the vehicle's
+        position) over the map ``covered`` (default: the planner's), or None when no ray
+        gains a cell."""
         grid = planner.grid
         fs = planner.free_space
         edges, bstart, bidx, bmeta = fs.arrays
@@ -369,7 +484,12 @@ class RayChase(MapZoning):
             self._stamp = np.zeros(grid.free.size, dtype=np.int64)
             self._entries = np.empty(grid.free.size, dtype=np.float64)
         out = self._entries
-        x0, y0 = float(planner.pos[0]), float(planner.pos[1])
+        if origin is None:
+            x0, y0 = float(planner.pos[0]), float(planner.pos[1])
+        else:
+            x0, y0 = origin
+        if covered is None:
+            covered = grid.covered
         v = float(planner.vehicle.speed_mps)
         slack = 1e-3 * grid.cell_m
         found: list[tuple[float, float, float]] = []
@@ -384,13 +504,15 @@ class RayChase(MapZoning):
                 continue
             self._sid += 1
             n = ray_entries(
-                x0, y0, ux, uy, length, grid.covered, grid.free, grid.meta, self._stamp,
+                x0, y0, ux, uy, length, covered, grid.free, grid.meta, self._stamp,
                 self._sid, out,
             )  # fmt: skip
-            turn = self.turn_s if self._turns(theta) else -1.0
-            score, cut, gained = best_cut(
-                out, n, length, self.min_m, v, turn, self.turn_accel, slack
-            )
+            turn, accel = self.turn_s if self._turns(theta) else -1.0, self.turn_accel
+            if turn >= 0.0 and self.fillet_m > 0.0 and self._heading is not None:
+                rounded = self._fillet(_angle(theta, self._heading), self._hold, length)
+                if rounded is not None:
+                    turn, accel = rounded[2], 0.0
+            score, cut, gained = best_cut(out, n, length, self.min_m, v, turn, accel, slack)
             if gained == 0:
                 continue
             end_x, end_y = x0 + cut * ux, y0 + cut * uy
@@ -404,10 +526,55 @@ class RayChase(MapZoning):
         _, theta, cut = best[k]
         return theta, cut
 
+    def _fillet(self, phi: float, hold: float, next_m: float) -> tuple[float, float, float] | None:
+        """(t, r, seconds lost) of the rounded turn by ``phi`` between a leg whose last
+        ``hold`` metres are not flown yet and a leg of ``next_m``; None when stopping and
+        turning on the spot is as fast. Time lost against flying the same path at full
+        speed v: braking to the corner speed u = min(v, sqrt(a r)) and back,
+        (v - u)^2 / (a v), and the arc of r phi flown at u, r phi (1 / u - 1 / v); a turn
+        at rest loses v / a + ``ray_turn_s`` (:func:`leg_time`)."""
+        if phi <= self.straight_rad or hold <= 0.0:
+            return None
+        tan_half = math.tan(0.5 * phi)
+        t = min(hold, 0.5 * next_m, self.full_radius_m * tan_half)
+        r = t / tan_half
+        if r < MIN_FILLET_RADIUS_M:
+            return None
+        v, a = self.speed_mps, self.accel_mps2
+        u = min(v, math.sqrt(a * r))
+        lost = (v - u) ** 2 / (a * v) + r * phi * (1.0 / u - 1.0 / v)
+        if lost >= v / a + self.turn_s:
+            return None
+        return t, r, lost
+
     def _turns(self, theta: float) -> bool:
         if self._heading is None:
             return False
         return _angle(theta, self._heading) > self.straight_rad
+
+
+def fillet_arc(
+    ex: float, ey: float, theta_in: float, theta_out: float, t: float, r: float, step_m: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The corner E of two legs (headings ``theta_in`` then ``theta_out``) rounded by a
+    circle of radius ``r`` tangent to both, the tangent points ``t = r tan(phi / 2)``
+    before and after E (phi the heading change): the points from the first tangent point
+    to the second, at most ``step_m`` apart (the classic fillet of a polyline corner)."""
+    ux, uy = math.cos(theta_in), math.sin(theta_in)
+    cross = ux * math.sin(theta_out) - uy * math.cos(theta_out)
+    side = 1.0 if cross >= 0.0 else -1.0  # +1: a left (counter-clockwise) turn
+    ax, ay = ex - t * ux, ey - t * uy
+    cx, cy = ax - side * r * uy, ay + side * r * ux  # the centre, on the turn's side
+    phi = _angle(theta_out, theta_in)
+    n = max(int(math.ceil(r * phi / step_m)), 1)
+    a0 = math.atan2(ay - cy, ax - cx)
+    ang = a0 + side * phi * np.arange(n + 1) / n
+    xs = cx + r * np.cos(ang)
+    ys = cy + r * np.sin(ang)
+    xs[0], ys[0] = ax, ay
+    xs[-1] = ex + t * math.cos(theta_out)
+    ys[-1] = ey + t * math.sin(theta_out)
+    return xs, ys
 
 
 def best_spread(
