@@ -69,6 +69,32 @@ def test_visited_cells_distinct_and_entries() -> None:
     assert visited_cells(planner.grid, blk, "entries") == 3
 
 
+def test_visited_cells_seen_counts_what_the_sensor_saw() -> None:
+    """``seen``: the distinct cells the window's sensor saw. Thesis model: the cells the
+    path enters (the samples' cells and the cells between them), so ``auto`` keeps
+    ``distinct``; a footprint (range 4 m over 2 m cells) sees a band of cells, and every
+    cell the window newly covers is among them, so eq. 4.1's new / visited stays <= 1."""
+    from uavchaos.planning.types import Sensor
+
+    thesis = Planner(get_preset("50m-0obs"))
+    blk = _block([0.5, 0.5, 0.5, 0.6], [0.5, 1.5, 0.5, 0.6])
+    assert visited_cells(thesis.grid, blk, "seen") == 2
+    assert visited_cells(thesis.grid, blk, "auto") == visited_cells(thesis.grid, blk)
+    wide = Planner(get_preset("50m-0obs"), sensor=Sensor(range_m=4.0, model="footprint"))
+    line = _block([20.0] * 11, list(np.linspace(10.0, 30.0, 11)))
+    before = wide.grid.covered_count
+    wide.grid.add_path(line.north_m, line.east_m)
+    new = wide.grid.covered_count - before
+    seen = visited_cells(wide.grid, line, "seen")
+    assert visited_cells(wide.grid, line, "auto") == seen
+    assert new == seen  # a fresh map: everything seen was new
+    assert seen > 3 * visited_cells(wide.grid, line, "distinct")
+    again = wide.grid.covered_count
+    wide.grid.add_path(line.north_m, line.east_m)
+    assert wide.grid.covered_count == again  # revisited: nothing new, all of it seen
+    assert visited_cells(wide.grid, line, "seen") == seen
+
+
 # ------------------------------------------------------------------------------ zones
 @pytest.mark.parametrize("preset", ["50m-1obs", "50m-4obs", "50m-5obs"])
 @pytest.mark.parametrize("policy", sorted(POLICIES))

@@ -19,9 +19,11 @@ raise ``th`` by ``extra["hit_threshold_step"]`` and start the list again (at mos
 Decisions where the thesis is open (each one an option of :class:`ZoningOptions`, a key
 of ``PlannerConfig.extra``, documented in docs/hybrid.md):
 
-- ``visit_count`` = ``"distinct"`` (default): "new + revisited cells in the window" is the
+- ``visit_count`` = ``"distinct"``: "new + revisited cells in the window" is the
   number of distinct free cells the window's path passed through; ``"entries"`` counts
-  every entry into a cell (a cell entered three times counts three times).
+  every entry into a cell (a cell entered three times counts three times); ``"seen"``
+  (ours) the distinct free cells the sensor saw along the path; ``"auto"`` (default):
+  distinct for the thesis' coverage model, seen for a footprint sensor (docs/hybrid.md).
 - Cells are free cells only (the coverage denominator, see coverage.py).
 - ``zone_policy``: ``"auto"`` (default; the thesis: ``"density"`` without obstacles,
   ``"distance"`` with obstacles), ``"density"`` (least covered zone first, ties by

@@ -43,7 +43,11 @@ class ZoningOptions(TechniqueOptions):
     hit_rounds: Int = option(3, ge=1, le=100, doc="rounds over the zone list, then resume")
     zone_policy: Choice(*POLICIES) = option("auto", doc="zone ranking policy")
     visit_count: Choice(*VISIT_COUNTS) = option(
-        "distinct", doc="eq. 4.1 denominator: distinct cells or every entry into a cell"
+        "auto",
+        doc="eq. 4.1 denominator: distinct cells the path passed through, every entry into "
+        "a cell, or (seen) the distinct cells the sensor saw along the path; auto: "
+        "distinct for the thesis coverage model, seen for a footprint (wider than a "
+        "cell, it sees more cells than the path enters)",
     )
     zone_skip_current: Bool = option(True, doc="never choose the zone the robot is in")
     zone_full_density: Float = option(
