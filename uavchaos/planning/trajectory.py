@@ -62,16 +62,35 @@ _SLACK = 1.0 - 1e-9
 
 # Rows of the shaper's scratch array (see :func:`retime_kernel`); one column per buffered
 # sample, reused from one commit to the next instead of allocated per commit.
-_SEG, _TX, _TY, _BLIM, _KK, _QQ, _B, _V, _T, _VX, _VY, _AX, _AY = range(13)
-_ROWS = 13
+_TX, _TY, _BLIM, _KK, _QQ, _B, _V, _T, _VX, _VY, _AX, _AY = range(12)
+_ROWS = 12
 
 
 @njit(cache=True)
 def _chords(x, y, n, seg):
-    """Chord lengths ``seg[i] = |p[i+1] - p[i]|`` (computed once per commit; the tangents,
-    the profile, the timing and the commit point all read them)."""
+    """Chord lengths ``seg[i] = |p[i+1] - p[i]|`` (numpy's ``hypot`` gives the same)."""
     for i in range(n - 1):
         seg[i] = math.hypot(x[i + 1] - x[i], y[i + 1] - y[i])
+
+
+@njit(cache=True)
+def _append_kernel(bx, by, bd, bc, bs, lo, x, y, d, c, px, py):
+    """Copy a path block into the buffer's columns from ``lo`` on, with the chord from
+    the sample before (``bs``; from (px, py), NaN before the first sample, for the first
+    one). False if a sample repeats the one before (the caller then drops it)."""
+    for i in range(x.shape[0]):
+        qx = px if i == 0 else x[i - 1]
+        qy = py if i == 0 else y[i - 1]
+        step = math.hypot(x[i] - qx, y[i] - qy)
+        if step <= MIN_CHORD_M:
+            return False
+        j = lo + i
+        bx[j] = x[i]
+        by[j] = y[i]
+        bd[j] = d[i]
+        bc[j] = c[i]
+        bs[j] = step
+    return True
 
 
 @njit(cache=True)
@@ -135,6 +154,21 @@ def _up(b: float, k: float, q: float) -> float:
 
 
 @njit(cache=True)
+def _up_reaches(b: float, k: float, q: float, B: float) -> bool:
+    """True only if ``_up(b, k, q) >= B`` as computed (then ``min(B, _up(b, k, q))`` is
+    B): ``(b + sqrt(disc)) / (1 + q) >= B`` tested without the square root and the
+    division, with a margin (1e-12 on B, 1e-9 on the squares) far above their rounding
+    (3 ulp). False when unsure; the caller then computes ``_up``. This keeps the long
+    dependency chain of square roots and divisions out of the passes wherever the speed
+    sits at its limit (cruise), and the speeds bit for bit."""
+    h = B * (1.0 + q) * (1.0 + 1e-12) - b
+    if h <= 0.0:
+        return True
+    disc = k * k * (1.0 + q) - q * b * b  # as in _up
+    return disc >= h * h * (1.0 + 1e-9)
+
+
+@njit(cache=True)
 def profile_kernel(
     x, y, seg, tx, ty, reverse, n, v0, vmax, amax, jmax, delay, edges, bstart, bidx, bmeta,
     blim, kk, qq, b, out_v,
@@ -189,9 +223,14 @@ def profile_kernel(
     b[0] = v0 * v0
     blim[n - 1] = 0.0
     for i in range(n - 1):  # forward: accelerate as hard as the budget allows
-        b[i + 1] = min(blim[i + 1], _up(b[i], kk[i], qq[i]))
+        lim = blim[i + 1]
+        if _up_reaches(b[i], kk[i], qq[i], lim):
+            b[i + 1] = lim
+        else:
+            b[i + 1] = min(lim, _up(b[i], kk[i], qq[i]))
     for i in range(n - 2, 0, -1):  # backward: brake in time for what follows
-        b[i] = min(b[i], _up(b[i + 1], kk[i], qq[i]))
+        if not _up_reaches(b[i + 1], kk[i], qq[i], b[i]):
+            b[i] = min(b[i], _up(b[i + 1], kk[i], qq[i]))
     out_v[0] = v0
     for i in range(1, n):
         out_v[i] = math.sqrt(b[i])
@@ -241,21 +280,22 @@ def _commit_count(seg, n, horizon):
 
 @njit(cache=True)
 def retime_kernel(
-    x, y, n, tangents, final, fixed, v0, t0, ftx, fty, vmax, amax, jmax, delay, horizon,
-    edges, bstart, bidx, bmeta, w, rev,
+    x, y, seg, n, tangents, final, fixed, v0, t0, ftx, fty, vmax, amax, jmax, delay,
+    horizon, edges, bstart, bidx, bmeta, w, rev,
 ):  # fmt: skip
-    """One commit's work on the ``n`` buffered samples, in one compiled call: chords,
-    tangents (unless ``tangents`` is False: kept from the caller), speed profile. If two
-    samples at rest follow each other (see :meth:`TrajectoryShaper._process`), returns
-    ``(number of such intervals, 0)`` with the speeds in ``w[_V]`` and stops there; else
-    also the timing, and returns ``(0, m)`` with m the samples to commit (all if final;
-    at most n - 3 otherwise). Results are in the rows of ``w`` and in ``rev``."""
-    seg = w[_SEG]
+    """One commit's work on the ``n`` buffered samples with chord lengths ``seg``, in one
+    compiled call: tangents (unless ``tangents`` is False: kept from the caller, chords
+    computed here), speed profile. If two samples at rest follow each other (see
+    :meth:`TrajectoryShaper._process`), returns ``(number of such intervals, 0)`` with
+    the speeds in ``w[_V]`` and stops there; else also the timing, and returns
+    ``(0, m)`` with m the samples to commit (all if final; at most n - 3 otherwise).
+    Results are in the rows of ``w`` and in ``rev``."""
     tx = w[_TX]
     ty = w[_TY]
     v = w[_V]
-    _chords(x, y, n, seg)
-    if tangents:
+    if not tangents:
+        _chords(x, y, n, seg)
+    else:
         _tangents(x, y, seg, n, tx, ty, rev)
         if fixed:
             tx[0] = ftx
@@ -284,6 +324,8 @@ class _Buffer:
         self.d = np.empty(capacity)
         self.c = np.empty(capacity)
         self.ph = np.empty(capacity, dtype=np.int32)
+        #: chord from the sample before (the first one's is not used)
+        self.s = np.empty(capacity)
         self.n = 0
         self.length_m = 0.0
 
@@ -293,13 +335,13 @@ class _Buffer:
             return
         while cap < n:
             cap *= 2
-        for name in ("x", "y", "d", "c", "ph"):
+        for name in ("x", "y", "d", "c", "ph", "s"):
             old = getattr(self, name)
             new = np.empty(cap, dtype=old.dtype)
             new[: self.n] = old[: self.n]
             setattr(self, name, new)
 
-    def append(self, x, y, d, c, ph: int) -> None:
+    def append(self, x, y, d, c, ph: int, s) -> None:
         k = len(x)
         lo = self.n
         self._reserve(lo + k)
@@ -309,20 +351,22 @@ class _Buffer:
         self.d[lo:hi] = d
         self.c[lo:hi] = c
         self.ph[lo:hi] = ph
+        self.s[lo:hi] = s
         self.n = hi
 
-    def replace(self, x, y, d, c, ph) -> None:
-        """The buffer becomes these columns."""
+    def replace(self, x, y, d, c, ph, seg) -> None:
+        """The buffer becomes these columns (``seg``: the chords between them)."""
         self.n = 0
-        self._reserve(len(x))
         k = len(x)
+        self._reserve(k)
         self.x[:k], self.y[:k], self.d[:k], self.c[:k], self.ph[:k] = x, y, d, c, ph
+        self.s[1:k] = seg
         self.n = k
 
     def drop_head(self, m: int) -> None:
         """Forget the first ``m`` samples (committed)."""
         k = self.n - m
-        for a in (self.x, self.y, self.d, self.c, self.ph):
+        for a in (self.x, self.y, self.d, self.c, self.ph, self.s):
             a[:k] = a[m : self.n]
         self.n = k
 
@@ -377,7 +421,7 @@ class TrajectoryShaper:
         self.horizon_m = float(horizon_m) if horizon_m is not None else 2.0 * brake + 5.0
         self.commit_m = max(self.horizon_m, 20.0)
         self._buf = _Buffer()
-        # scratch columns of the compiled re-timing (rows _SEG.._AY) and reversal flags
+        # scratch columns of the compiled re-timing (rows _TX.._AY) and reversal flags
         self._work = np.empty((_ROWS, len(self._buf.x)))
         self._rev = np.empty(len(self._buf.x), dtype=np.bool_)
         # phase names by id (the buffer holds ids), and ids by name
@@ -410,9 +454,22 @@ class TrajectoryShaper:
         if not k:
             return
         b = self._buf
-        # drop samples that do not move (duplicates of the one before); the previous
-        # point is the last buffered sample (NaN before the first)
+        # the previous point is the last buffered sample (NaN before the first)
         px, py = self._prev_xy
+        d = np.asarray(block.down_m, dtype=np.float64)
+        c = np.asarray(block.coverage, dtype=np.float64)
+        lo = b.n
+        b._reserve(lo + k)
+        if _append_kernel(b.x, b.y, b.d, b.c, b.s, lo, x, y, d, c, px, py):
+            b.ph[lo : lo + k] = self._phase_id(block.phase)
+            b.n = lo + k
+            self._prev_xy = (float(x[-1]), float(y[-1]))
+            total = float(b.s[lo : lo + k].sum())
+            if math.isnan(total):  # the very first sample has no step
+                total = float(np.nansum(b.s[lo : lo + k]))
+            b.length_m += total
+            return
+        # drop samples that do not move (duplicates of the one before)
         dx = np.empty(k)
         dy = np.empty(k)
         dx[0] = x[0] - px
@@ -439,7 +496,9 @@ class TrajectoryShaper:
             cov, down = cov[keep], np.asarray(down)[keep]
             if not len(x):
                 return
-        b.append(x, y, down, cov, self._phase_id(block.phase))
+        # chords between the samples kept (a dropped duplicate's step is not one)
+        chord = np.hypot(x - np.concatenate(([px], x[:-1])), y - np.concatenate(([py], y[:-1])))
+        b.append(x, y, down, cov, self._phase_id(block.phase), chord)
         self._prev_xy = (float(x[-1]), float(y[-1]))
         total = float(step.sum())
         if math.isnan(total):  # the very first sample has no step
@@ -465,7 +524,7 @@ class TrajectoryShaper:
         n = b.n
         if not n:
             return []
-        x, y, d, c, ph = b.x[:n], b.y[:n], b.d[:n], b.c[:n], b.ph[:n]
+        x, y, d, c, ph, seg = b.x[:n], b.y[:n], b.d[:n], b.c[:n], b.ph[:n], b.s[1:n]
         if n == 1:  # a plan of one sample (after a commit the buffer keeps at least 3)
             if not final:
                 return []
@@ -483,7 +542,7 @@ class TrajectoryShaper:
         w, rev = self._work, self._rev
         args = (self.vmax, self.amax, self.jmax, self.delay, self.horizon_m,
                 *self.free_space.arrays, w, rev)  # fmt: skip
-        gaps, m = retime_kernel(x, y, n, True, final, fixed, v0, t0, ftx, fty, *args)
+        gaps, m = retime_kernel(x, y, seg, n, True, final, fixed, v0, t0, ftx, fty, *args)
         inserted = False
         for it in range(3):
             if not gaps:
@@ -514,10 +573,11 @@ class TrajectoryShaper:
             w, rev = self._work, self._rev
             w[_TX, :n], w[_TY, :n], rev[:n] = tx, ty, r
             args = (*args[:-2], w, rev)
-            gaps, m = retime_kernel(x, y, n, False, final, fixed, v0, t0, ftx, fty, *args)
+            seg = np.empty(n - 1)  # the chords, computed by the kernel
+            gaps, m = retime_kernel(x, y, seg, n, False, final, fixed, v0, t0, ftx, fty, *args)
             if it == 2 and gaps:  # still at rest twice in a row: time it as it is
-                m = n if final else min(_commit_count(w[_SEG], n, self.horizon_m), n - 3)
-                timing_kernel(w[_SEG], w[_TX], w[_TY], w[_V], n, t0,
+                m = n if final else min(_commit_count(seg, n, self.horizon_m), n - 3)
+                timing_kernel(seg, w[_TX], w[_TY], w[_V], n, t0,
                               w[_T], w[_VX], w[_VY], w[_AX], w[_AY])  # fmt: skip
         if final:
             m = n
@@ -533,11 +593,12 @@ class TrajectoryShaper:
             return out
         # sample m (the first kept) now has its speed fixed
         self._fixed = (float(w[_V, m]), float(w[_T, m]), float(w[_TX, m]), float(w[_TY, m]))
+        length_m = float(seg[m:].sum())
         if inserted:
-            b.replace(x[m:], y[m:], d[m:], c[m:], ph[m:])
+            b.replace(x[m:], y[m:], d[m:], c[m:], ph[m:], seg[m:])
         else:
             b.drop_head(m)
-        b.length_m = float(w[_SEG, m : n - 1].sum())
+        b.length_m = length_m
         return out
 
     def _clear(self) -> None:
@@ -604,13 +665,18 @@ class TrajectoryShaper:
         if not self._lap0:
             return
         cov = block.coverage
-        prev = np.concatenate(([self._last_cov], cov[:-1]))
-        drop = np.flatnonzero(cov < prev - 1e-12)
-        k = int(drop[0]) if len(drop) else len(cov)
+        if not len(cov):
+            return
+        # the first sample whose coverage is lower than the one before (a new lap)
+        if cov[0] < self._last_cov - 1e-12:
+            k = 0
+        else:
+            drop = np.flatnonzero(cov[1:] < cov[:-1] - 1e-12)
+            k = int(drop[0]) + 1 if len(drop) else len(cov)
         record_times_to_target(times, self.stop, block.t_s[:k], cov[:k])
-        if len(drop):
+        if k < len(cov):
             self._lap0 = False
-        elif len(cov):
+        else:
             self._last_cov = float(cov[-1])
 
     def shape(self, blocks: Iterable[SampleBlock]) -> Iterator[SampleBlock]:
