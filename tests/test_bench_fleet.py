@@ -76,3 +76,24 @@ def test_bench_fleet_diagnose_reports_every_vehicle(monkeypatch, capsys):
     assert "| 0 | " in text and "| 1 | " in text and "| 301 |" in text
     assert main(["bench", "fleet", "--diagnose", "50m-0obs:x", "--cache", ""]) == 2
     assert "--diagnose" in capsys.readouterr().err
+
+
+def test_bench_fleet_diagnose_flies_the_variants(monkeypatch, capsys):
+    """A variant row (``rounded``: rays with ``ray_fillet_m`` auto) is flown only when
+    ``--diagnose`` names it, with its options; the bench itself refuses it."""
+    monkeypatch.setattr(bench, "FIELDS", {"50m-0obs": (5.0, "thesis")})
+    seen = []
+    real = bench._setup
+
+    def spy(*args, **kw):
+        env, sensor, fp = real(*args, **kw)
+        seen.append(dict(fp.config.extra))
+        return env, sensor, fp
+
+    monkeypatch.setattr(bench, "_setup", spy)
+    argv = ["bench", "fleet", "--diagnose", "50m-0obs:2", "--seeds", "1", "--cache", ""]
+    assert main([*argv, "--planners", "rounded partition"]) == 0
+    assert "### 50m-0obs, N = 2, rounded partition" in capsys.readouterr().out
+    assert seen and all(e.get("ray_fillet_m") == "auto" for e in seen)
+    assert main(["bench", "fleet", "--planners", "rounded partition", "--cache", ""]) == 2
+    assert "--planners" in capsys.readouterr().err

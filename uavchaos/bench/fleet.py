@@ -57,6 +57,12 @@ CHAOTIC: dict[str, str] = {
 }
 #: the family the goal, the claim and the default strategy are judged on
 PRIMARY = "rays"
+#: families flown only when named (``--diagnose ... --planners "rounded partition"``):
+#: row prefix -> (the ``bench flight`` planner, options added to it)
+VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
+    # rays with rounded turns between legs (ray_fillet_m auto: docs/flight.md)
+    "rounded": (CHAOTIC["rays"], {"ray_fillet_m": "auto"}),
+}
 #: suffix of a row whose vehicles keep the config's planner window (lane_windows="fixed")
 FIXED = " (fixed windows)"
 #: cached rows of the earlier report (chase, before the window scaling) under their names
@@ -152,7 +158,12 @@ def _setup(
     rng_m, model = FIELDS[field_name]
     sensor = Sensor(range_m=rng_m, model=model)  # type: ignore[arg-type]
     vehicle = Vehicle(speed_mps=SPEED_MPS, model="multicopter")
-    spec = dict(planner_specs()[CHAOTIC[family]])
+    if family in VARIANTS:
+        base, added = VARIANTS[family]
+        spec = dict(planner_specs()[base])
+        spec["extra"] = {**spec.get("extra", {}), **added}
+    else:
+        spec = dict(planner_specs()[CHAOTIC[family]])
     spec["techniques"] = tuple(spec.get("techniques", ()))
     config = PlannerConfig(seed=seed, **spec)
     margin_m = max(config.boundary_offset_m, 1.5 * default_partition_cell_m(env, [sensor]))
@@ -982,9 +993,12 @@ def run(args: argparse.Namespace) -> int:
         raise CLIError(f"--window: must be a number of seconds above {max(TAUS_S):g}")
     known = planners()
     names = known if args.planners == "all" else [p for p in args.planners.split(",") if p]
+    variants = [f"{v} {s}" for v in VARIANTS for s in strategies()] if args.diagnose else []
     for name in names:
-        if name not in known:
-            raise CLIError(f"--planners: unknown planner {name!r}; one of {', '.join(known)}")
+        if name not in known and name not in variants:
+            raise CLIError(
+                f"--planners: unknown planner {name!r}; one of {', '.join(known + variants)}"
+            )
     if args.diagnose:
         cases = []
         for item in (c for c in args.diagnose.split(",") if c):
