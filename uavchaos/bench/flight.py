@@ -754,8 +754,10 @@ def _plan_wall(env: Any, vehicle: Any, cfg: dict[str, Any], seed: int) -> tuple[
 
 
 def speed_check(seeds: Sequence[int] = (1, 2, 3)) -> str:
-    """Planning cost of the multicopter model: wall time per simulated second of a plan of
-    the 200 m preset to 90 %, multicopter over unicycle (median of ``seeds``, warm)."""
+    """Planning cost of the multicopter model: CPU time per simulated second of a plan of
+    the 200 m preset to 90 %, multicopter over unicycle: each seed planned twice in a row
+    per model (the first run also warms the compiled kernels and caches), the faster run
+    kept (on a shared machine a run only gets slower), median over ``seeds``."""
     import gc
 
     from uavchaos.planning.environment import get_preset
@@ -775,18 +777,20 @@ def speed_check(seeds: Sequence[int] = (1, 2, 3)) -> str:
             for seed in seeds:
                 for model in ("unicycle", "multicopter"):
                     vehicle = Vehicle(speed_mps=v, model=model)
-                    _plan_wall(env, vehicle, cfg, seed)  # warm: compiled kernels, caches
-                    gc.collect()
-                    wall, sim = _plan_wall(env, vehicle, cfg, seed)
-                    rate[model].append(wall / sim)
+                    runs = []
+                    for _ in range(2):  # the first also warms: compiled kernels, caches
+                        gc.collect()
+                        runs.append(_plan_wall(env, vehicle, cfg, seed))
+                    rate[model].append(min(wall / sim for wall, sim in runs))
             uni, mc = float(np.median(rate["unicycle"])), float(np.median(rate["multicopter"]))
             worst = max(worst, mc / uni)
             rows.append([name, f"{v:g}", f"{uni * 1e6:.1f}", f"{mc * 1e6:.1f}", f"{mc / uni:.2f}"])
     return (
         "## Planning speed of the multicopter model\n\n"
         "CPU time per simulated second of a plan of 200m-0obs to 90 % (thesis sensor, "
-        f"1 m), median of seeds {', '.join(map(str, seeds))}, each planned once warm. Target "
-        f"<= 2 x the unicycle; worst ratio **{worst:.2f} x**.\n\n"
+        f"1 m), median of seeds {', '.join(map(str, seeds))}; each seed planned twice in a "
+        "row per model, the faster run kept (the first also warms the compiled kernels). "
+        f"Target <= 2 x the unicycle; worst ratio **{worst:.2f} x**.\n\n"
         + md_table(
             [
                 "planner",

@@ -34,6 +34,15 @@ The stream stays lazy: samples are committed once the buffered path beyond them 
 longer than a braking horizon, with a terminal stop at the end of the buffer; committed
 speeds are therefore always feasible for whatever follows (the terminal stop is the most
 restrictive future), and a plan that ends stops at its last sample.
+
+Cost: a commit is one compiled call (:func:`retime_kernel`) on preallocated columns
+(chord lengths computed once, when a sample is buffered; phases as integer ids), so the
+Python work is per block, not per sample. Two shortcuts leave every bit of the result
+as the plain algorithm gives it (``tests/test_trajectory_kernels.py`` compares them):
+the envelope ray is not cast while a lower bound of the distance to the nearest edge
+(exact at one sample, less the path flown since) exceeds its reach, and the passes skip
+the square root of :func:`_up` where an exact test with margins shows the speed limit
+wins the ``min`` (:func:`_up_reaches`; most samples cruise at the limit).
 """
 
 from __future__ import annotations
