@@ -740,17 +740,35 @@ def track_figure(run: FlightRun, path: Path) -> tuple[str, str]:
     return (f"figures/{path.name}", "plan and flown track with the fence")
 
 
-def _plan_wall(env: Any, vehicle: Any, cfg: dict[str, Any], seed: int) -> tuple[float, float]:
-    """(CPU s, simulated s) of one plan of ``env`` to 90 %: the process's CPU time, so
-    that a machine shared with other jobs does not skew the ratio (the planner is
-    single-threaded, so on an idle machine CPU and wall time agree)."""
+def _plan_wall(
+    env: Any, vehicle: Any, cfg: dict[str, Any], seed: int
+) -> tuple[float, float, float]:
+    """(CPU s, simulated s, CPU s of the re-timing) of one plan of ``env`` to 90 %: the
+    process's CPU time, so that a machine shared with other jobs does not skew the ratio
+    (the planner is single-threaded, so on an idle machine CPU and wall time agree). The
+    re-timing's share (multicopter: the shaper's ``feed``, ``flush`` and
+    ``record_times``, timed in place; 0 for the unicycle) says what is left of the
+    difference."""
     from uavchaos.planning.planner import PlannerConfig, make_planner
     from uavchaos.planning.types import Sensor, StopCondition
 
     p = make_planner(env, vehicle, Sensor(1.0), PlannerConfig(seed=seed, **cfg), StopCondition(0.9))
+    shaping = [0.0]
+    if p.shaper is not None:
+        for name in ("feed", "flush", "record_times"):
+            method = getattr(p.shaper, name)
+
+            def timed(*args: Any, _method: Any = method) -> Any:
+                t0 = time.process_time()
+                try:
+                    return _method(*args)
+                finally:
+                    shaping[0] += time.process_time() - t0
+
+            setattr(p.shaper, name, timed)  # the instance's, shadowing the method
     t = time.process_time()
     res = p.run()
-    return time.process_time() - t, float(res.t_s[-1])
+    return time.process_time() - t, float(res.t_s[-1]), shaping[0]
 
 
 def speed_check(seeds: Sequence[int] = (1, 2, 3)) -> str:
@@ -774,6 +792,7 @@ def speed_check(seeds: Sequence[int] = (1, 2, 3)) -> str:
     for name, cfg in configs.items():
         for v in (1.0, 5.0, 10.0):
             rate: dict[str, list[float]] = {"unicycle": [], "multicopter": []}
+            shaping: list[float] = []
             for seed in seeds:
                 for model in ("unicycle", "multicopter"):
                     vehicle = Vehicle(speed_mps=v, model=model)
@@ -781,22 +800,29 @@ def speed_check(seeds: Sequence[int] = (1, 2, 3)) -> str:
                     for _ in range(2):  # the first also warms: compiled kernels, caches
                         gc.collect()
                         runs.append(_plan_wall(env, vehicle, cfg, seed))
-                    rate[model].append(min(wall / sim for wall, sim in runs))
+                    wall, sim, shape_s = min(runs, key=lambda r: r[0] / r[1])
+                    rate[model].append(wall / sim)
+                    if model == "multicopter":
+                        shaping.append(shape_s / sim)
             uni, mc = float(np.median(rate["unicycle"])), float(np.median(rate["multicopter"]))
             worst = max(worst, mc / uni)
-            rows.append([name, f"{v:g}", f"{uni * 1e6:.1f}", f"{mc * 1e6:.1f}", f"{mc / uni:.2f}"])
+            rows.append([name, f"{v:g}", f"{uni * 1e6:.1f}", f"{mc * 1e6:.1f}",
+                         f"{float(np.median(shaping)) * 1e6:.1f}", f"{mc / uni:.2f}"])  # fmt: skip
     return (
         "## Planning speed of the multicopter model\n\n"
         "CPU time per simulated second of a plan of 200m-0obs to 90 % (thesis sensor, "
         f"1 m), median of seeds {', '.join(map(str, seeds))}; each seed planned twice in a "
         "row per model, the faster run kept (the first also warms the compiled kernels). "
-        f"Target <= 2 x the unicycle; worst ratio **{worst:.2f} x**.\n\n"
+        f"Target <= 2 x the unicycle; worst ratio **{worst:.2f} x**. *Re-timing*: the "
+        "multicopter plan's time in the trajectory shaper (`uavchaos/planning/trajectory.py`"
+        ", timed in place), part of its total.\n\n"
         + md_table(
             [
                 "planner",
                 "v (m/s)",
                 "unicycle (us per sim-s)",
                 "multicopter (us per sim-s)",
+                "of which re-timing",
                 "ratio",
             ],
             rows,
