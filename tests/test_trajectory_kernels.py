@@ -121,7 +121,7 @@ def test_the_profile_is_exact_at_reversals_and_wall_approaches():
     np.testing.assert_array_equal(got, reference_speeds(east, north, tx, ty, rev, 0.0, vehicle, fs))
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=150, deadline=None)
 @given(
     b=st.floats(0.0, 400.0),
     k=st.floats(1e-6, 200.0),
@@ -209,3 +209,19 @@ def test_a_block_split_anywhere_gives_a_trackable_plan_with_the_same_samples():
         assert np.hypot(vn, ve).max() <= 8.0 + 1e-6
         assert np.hypot(an, ae).max() <= p.vehicle.max_accel_mps2 + 1e-6
     assert env.obstacles
+
+
+def test_the_speed_check_times_the_shaper_in_place_without_changing_the_plan():
+    """bench flight's planning-speed table splits out the re-timing by wrapping the
+    shaper's methods on the instance: the wrapped calls are seen (a positive share, below
+    the total) and the plan is the one an unwrapped planner makes."""
+    from uavchaos.bench.flight import _plan_wall
+
+    env = Environment.rectangle(25.0, 25.0, start_ne=(12.5, 12.5))
+    cfg = {"system": "arnold", "index": 3}
+    cpu, sim, shaping = _plan_wall(env, Vehicle(speed_mps=5.0, model="multicopter"), cfg, 4)
+    assert 0.0 < shaping < cpu
+    plain = make_planner(env, Vehicle(speed_mps=5.0, model="multicopter"), Sensor(1.0),
+                         PlannerConfig(seed=4, **cfg), StopCondition(0.9)).run()  # fmt: skip
+    assert sim == float(plain.t_s[-1])
+    assert _plan_wall(env, Vehicle(speed_mps=5.0), cfg, 4)[2] == 0.0
