@@ -365,8 +365,9 @@ PHASES_HEADER = ["fresh `uavchaos plan` (200m-0obs, 4 m), phase", "CPU s", "what
 PIECES_HEADER = ["piece of the compiled loop (200m-0obs, 4 m)", "CPU s", "per sample"]
 
 # A fresh process timing the phases of ``uavchaos plan`` (CPU time, cumulative marks),
-# with what ``uavchaos.cli.main`` sets for a plan (one OpenBLAS thread, no cyclic GC
-# during the start-up)
+# with what ``uavchaos.cli.main`` and ``cli.plan`` do for a plan (one OpenBLAS thread, no
+# cyclic GC during the start-up, numba's set-up by ``cli.startup.start_numba``, the
+# start-up's objects frozen when the collector resumes)
 _PHASES_SCRIPT = """
 import gc, json, os, sys, time
 c = [time.process_time()]
@@ -379,11 +380,12 @@ c.append(time.process_time())
 env = P.build_environment(args)
 vehicle, sensor, config, stop = P.value_types(args)
 c.append(time.process_time())
-from numba.core.registry import cpu_target
-cpu_target.target_context.refresh()  # what numba's first dispatch (a cache load) does
+from uavchaos.cli.startup import start_numba
+assert start_numba()  # what cli.plan.build_planner does before the planner
 c.append(time.process_time())
 from uavchaos.planning.planner import make_planner
 planner = make_planner(env, vehicle, sensor, config, stop)
+gc.freeze()  # as cli.resume_gc does in a fresh process
 gc.enable()
 c.append(time.process_time())
 n = sum(len(b) for b in planner.blocks())
@@ -392,11 +394,24 @@ print(json.dumps({"marks": c, "samples": n}))
 """
 _PHASES = (
     ("imports, option declarations, parser", "pydantic, the option models, the plan flags"),
-    ("environment and option values", "numpy, shapely, numba's import, the techniques"),
-    ("numba's first dispatch", "target context set-up; imports scipy.linalg (BLAS check)"),
-    ("planner set-up", "cached kernels loaded, chaos check, free region, grid"),
+    ("environment and option values", "numpy, shapely, numba's import"),
+    (
+        "numba's CPU target set-up",
+        "its registries (`cli.startup.start_numba`: no scipy.linalg for the BLAS probe)",
+    ),
+    ("planner set-up", "3 cached kernels loaded, chaos check, free region, grid"),
     ("plan", "the compiled loop and the blocks"),
 )
+
+
+def compile_bytecode(root: Path) -> None:
+    """Write the bytecode of the ``uavchaos`` package under ``root`` (``compileall``), as
+    a (non-editable) ``pip install`` does and as Python does at a first import unless
+    ``PYTHONDONTWRITEBYTECODE`` is set (as on this machine, where every process would
+    otherwise compile the ~300 KB of sources a plan imports: the "no bytecode" rows)."""
+    import compileall
+
+    compileall.compile_dir(str(root / "uavchaos"), quiet=1)
 
 
 def _cpu_children() -> float:
@@ -420,6 +435,7 @@ def planner_speed(against: str | None = None) -> dict[str, Any]:
     from uavchaos.planning.types import Sensor, StopCondition
 
     load = [os.getloadavg()[0]]
+    compile_bytecode(Path(__file__).resolve().parents[2])  # this tree's (see the doc)
     rows = []
     for preset, sensing in SPEED_PRESETS:
 
@@ -457,7 +473,7 @@ def planner_speed(against: str | None = None) -> dict[str, Any]:
         )
     phases = _fresh_phases()
     pieces = _loop_pieces()
-    out = {"rows": rows, "phases": phases, "pieces": pieces}
+    out = {"rows": rows, "phases": phases, "pieces": pieces, "bytecode": True}
     if against is not None:
         out["against"] = _before_after(against)
     load.append(os.getloadavg()[0])
@@ -487,9 +503,13 @@ def _before_after(rev: str) -> dict[str, Any]:
     """``uavchaos/`` of git revision ``rev`` (``git archive``, its own numba cache) against
     this tree, same run, alternating: the warm plan's CPU time (a child's best of 3 after
     a warm-up), a fresh ``uavchaos plan``'s CPU and wall time, and whether the two trees'
-    samples are identical (sha256 of the samples)."""
+    samples are identical (sha256 of the samples). Fresh processes run with each tree's
+    bytecode compiled (:func:`compile_bytecode`) and, in the "no bytecode" rows, from a
+    copy holding the sources only (``PYTHONDONTWRITEBYTECODE`` is set on this machine:
+    such a process compiles every module of the tree it imports)."""
     import io
     import os
+    import shutil
     import tarfile
     import tempfile
 
@@ -498,11 +518,28 @@ def _before_after(rev: str) -> dict[str, Any]:
         ["git", "archive", rev, "uavchaos"], cwd=repo, check=True, capture_output=True
     ).stdout
     with tempfile.TemporaryDirectory(prefix="uavchaos-before-") as tmp:
-        with tarfile.open(fileobj=io.BytesIO(tar)) as tf:
-            tf.extractall(tmp, filter="data")
+        roots = {
+            "before": Path(tmp, "before"),
+            "before_src": Path(tmp, "before_src"),
+            "after": repo,
+            "after_src": Path(tmp, "after_src"),
+        }
+        for name in ("before", "before_src"):
+            with tarfile.open(fileobj=io.BytesIO(tar)) as tf:
+                tf.extractall(roots[name], filter="data")
+        shutil.copytree(
+            repo / "uavchaos",
+            roots["after_src"] / "uavchaos",
+            ignore=shutil.ignore_patterns("__pycache__", "*.pyc"),
+        )
+        compile_bytecode(roots["before"])
+        compile_bytecode(repo)
+        # the working directory comes first on a child's sys.path: each tree's own
         envs = {
-            "before": dict(os.environ, PYTHONPATH=tmp, NUMBA_CACHE_DIR=f"{tmp}/numba"),
-            "after": dict(os.environ, PYTHONPATH=str(repo)),
+            name: dict(os.environ, PYTHONPATH=str(root))
+            if root == repo
+            else dict(os.environ, PYTHONPATH=str(root), NUMBA_CACHE_DIR=f"{root}/numba")
+            for name, root in roots.items()
         }
         cmd = [sys.executable, "-m", "uavchaos", "plan", "--preset", "200m-0obs"]
         cmd += ["--sensing-range", "4", "--quiet"]
@@ -510,48 +547,63 @@ def _before_after(rev: str) -> dict[str, Any]:
             k: {"warm": [], "wall": [], "cpu": [], "sha": []} for k in envs
         }
 
-        # the working directory comes first on a child's sys.path: each tree's own
-        cwd = {"before": tmp, "after": str(repo)}
-
         def warm(name: str) -> dict[str, Any]:
             out = subprocess.run(
-                [sys.executable, "-c", _WARM_SCRIPT], env=envs[name], cwd=cwd[name],
+                [sys.executable, "-c", _WARM_SCRIPT], env=envs[name], cwd=roots[name],
                 check=True, capture_output=True, text=True,
             ).stdout  # fmt: skip
             return json.loads(out.strip().splitlines()[-1])
 
-        for name in envs:  # compile the revision's kernels into its own cache
-            warm(name)
+        def fresh(name: str) -> None:
+            c0, t0 = _cpu_children(), time.perf_counter()
+            subprocess.run(cmd, env=envs[name], cwd=roots[name], check=True, capture_output=True)
+            got[name]["wall"].append(time.perf_counter() - t0)
+            got[name]["cpu"].append(_cpu_children() - c0)
+
+        for name in envs:  # compile each copy's kernels into its own cache
+            if name in ("before", "after"):
+                warm(name)
+            else:
+                fresh(name)
+            got[name]["wall"].clear()
+            got[name]["cpu"].clear()
         for _ in range(SPEED_REPEATS):
-            for name, env in envs.items():
-                w = warm(name)
-                got[name]["warm"].append(w["cpu"])
-                got[name]["sha"].append(w["sha"])
-                c0, t0 = _cpu_children(), time.perf_counter()
-                subprocess.run(cmd, env=env, cwd=cwd[name], check=True, capture_output=True)
-                got[name]["wall"].append(time.perf_counter() - t0)
-                got[name]["cpu"].append(_cpu_children() - c0)
+            for name in envs:
+                if name in ("before", "after"):  # bytecode does not change a warm plan
+                    w = warm(name)
+                    got[name]["warm"].append(w["cpu"])
+                    got[name]["sha"].append(w["sha"])
+                fresh(name)
     med = statistics.median
-    rows = [
-        [
-            f"{name} ({rev})" if name == "before" else "after (this tree)",
-            f"{min(g['warm']):.2f} s ({med(g['warm']):.2f})",
-            f"{min(g['cpu']):.2f} s ({med(g['cpu']):.2f})",
-            f"{med(g['wall']):.2f} s",
-        ]
-        for name, g in got.items()
-    ]
-    b, a = got["before"], got["after"]
-    rows.append(
-        [
-            "after / before",
-            f"{min(a['warm']) / min(b['warm']):.2f} ({med(a['warm']) / med(b['warm']):.2f})",
+
+    def row(label: str, g: dict[str, list[Any]]) -> list[str]:
+        warm_txt = f"{min(g['warm']):.2f} s ({med(g['warm']):.2f})" if g["warm"] else "-"
+        cpu_txt = f"{min(g['cpu']):.2f} s ({med(g['cpu']):.2f})"
+        return [label, warm_txt, cpu_txt, f"{med(g['wall']):.2f} s"]
+
+    def ratio(label: str, a: dict[str, list[Any]], b: dict[str, list[Any]]) -> list[str]:
+        warm_txt = (
+            f"{min(a['warm']) / min(b['warm']):.2f} ({med(a['warm']) / med(b['warm']):.2f})"
+            if a["warm"]
+            else "-"
+        )
+        return [
+            label,
+            warm_txt,
             f"{min(a['cpu']) / min(b['cpu']):.2f} ({med(a['cpu']) / med(b['cpu']):.2f})",
             f"{med(a['wall']) / med(b['wall']):.2f}",
         ]
-    )
-    identical = len(set(b["sha"] + a["sha"])) == 1
-    return {"rev": rev, "rows": rows, "identical": identical}
+
+    rows = [
+        row(f"before ({rev})", got["before"]),
+        row("after (this tree)", got["after"]),
+        ratio("after / before", got["after"], got["before"]),
+        row(f"before ({rev}), no bytecode", got["before_src"]),
+        row("after, no bytecode", got["after_src"]),
+        ratio("after / before, no bytecode", got["after_src"], got["before_src"]),
+    ]
+    identical = len(set(got["before"]["sha"] + got["after"]["sha"])) == 1
+    return {"rev": rev, "rows": rows, "identical": identical, "bytecode": True}
 
 
 def _fresh_phases() -> list[list[str]]:
@@ -698,6 +750,15 @@ def _against_text(against: dict[str, Any] | None) -> str:
         f"numba cache), so both saw the same load; {SPEED_REPEATS} children each (warm "
         "plan: a child's best of 3 after a warm-up). The samples of both trees: "
         f"{same} (sha256)."
+        + (
+            " Fresh processes: each tree with its bytecode compiled (`compileall`, as "
+            "`pip install` does, and Python at a first import unless "
+            "`PYTHONDONTWRITEBYTECODE` is set), and, in the no-bytecode rows, a copy of "
+            "the sources only: this machine sets `PYTHONDONTWRITEBYTECODE=1`, so such a "
+            "process compiles every module of the tree it imports."
+            if against.get("bytecode")
+            else ""
+        )
     )
 
 
@@ -718,7 +779,13 @@ def _speed_text(speed: Any) -> str:
         "other jobs on the machine) and the median; planning: in this process after a "
         "warm-up run (the chaos check of the start state is then memoised, about 0.03 s "
         "of a first plan); fresh: a new `uavchaos plan --quiet` process each time, its CPU "
-        "time (user + sys) and wall time. Goals (issue 15): planning <= 0.5 s, a fresh "
+        "time (user + sys) and wall time"
+        + (
+            ", with the tree's bytecode compiled (`compileall`, as `pip install` does)"
+            if speed.get("bytecode")
+            else ""
+        )
+        + ". Goals (issue 15): planning <= 0.5 s, a fresh "
         f"process <= 1.5 s. Load average {lo:.1f} before and {hi:.1f} after measuring "
         "(the 2 cores are shared: other jobs slow the CPU time too, and wall time above "
         "CPU time is waiting for a core). Phases and pieces: median CPU time.\n\n"
