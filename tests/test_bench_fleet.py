@@ -97,3 +97,13 @@ def test_bench_fleet_diagnose_flies_the_variants(monkeypatch, capsys):
     assert seen and all(e.get("ray_fillet_m") == "auto" for e in seen)
     assert main(["bench", "fleet", "--planners", "rounded partition", "--cache", ""]) == 2
     assert "--planners" in capsys.readouterr().err
+    seen.clear()
+    assert main([*argv, "--planners", "rays partition", "--extra", "ray_candidates=8"]) == 0
+    assert "### 50m-0obs, N = 2, rays partition + ray_candidates=8" in capsys.readouterr().out
+    assert seen and all(e.get("ray_candidates") == 8 for e in seen)
+    for bad in (["--extra", "ray_candidatez=8"], ["--extra", "ray_candidates=0"]):
+        assert main([*argv, *bad]) == 2
+        err = capsys.readouterr().err
+        assert "--extra ray_candidat" in err and len(err.strip().splitlines()) == 1
+    assert main(["bench", "fleet", "--extra", "ray_candidates=8", "--cache", ""]) == 2
+    assert "only with --diagnose" in capsys.readouterr().err

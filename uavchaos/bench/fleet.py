@@ -141,9 +141,10 @@ class FleetRun:
 # ------------------------------------------------------------------------- the runs
 def _setup(
     field_name: str, count: int, seed: int, strategy: str, cap_s: float | None,
-    family: str = PRIMARY, lane_windows: str = "scaled",
+    family: str = PRIMARY, lane_windows: str = "scaled", extra: dict[str, Any] | None = None,
 ):  # fmt: skip
-    """The fleet planner of a run (a patrol bounded by ``cap_s``)."""
+    """The fleet planner of a run (a patrol bounded by ``cap_s``); ``extra``: technique
+    options added to the row's planner (``--diagnose ... --extra KEY=VALUE``)."""
     from uavchaos.bench.flight import field_environment, planner_specs
     from uavchaos.planning.fleet import (
         FleetPlanner,
@@ -164,6 +165,8 @@ def _setup(
         spec["extra"] = {**spec.get("extra", {}), **added}
     else:
         spec = dict(planner_specs()[CHAOTIC[family]])
+    if extra:
+        spec["extra"] = {**spec.get("extra", {}), **extra}
     spec["techniques"] = tuple(spec.get("techniques", ()))
     config = PlannerConfig(seed=seed, **spec)
     margin_m = max(config.boundary_offset_m, 1.5 * default_partition_cell_m(env, [sensor]))
@@ -352,7 +355,9 @@ def run_one(job: tuple[str, str, int, int, float]) -> FleetRun:
 
 
 # ------------------------------------------------------------------------ diagnosis
-def diagnose_run(field_name: str, planner: str, count: int, seed: int) -> dict[str, Any]:
+def diagnose_run(
+    field_name: str, planner: str, count: int, seed: int, extra: dict[str, Any] | None = None
+) -> dict[str, Any]:
     """Where one chaotic fleet run's time goes, per vehicle (``--diagnose``): its part's
     free area and planner window; how long it flies before it covers (climb: the plan
     starts at its layer; the start is in its part); its first chaotic flow phase (until
@@ -367,7 +372,7 @@ def diagnose_run(field_name: str, planner: str, count: int, seed: int) -> dict[s
     if parsed is None:
         raise ValueError(f"{planner!r} is not a chaotic row")
     family, strategy, windows = parsed
-    env, sensor, fp = _setup(field_name, count, seed, strategy, None, family, windows)
+    env, sensor, fp = _setup(field_name, count, seed, strategy, None, family, windows, extra)
     phases: list[list[tuple[str, float]]] = [[] for _ in range(fp.size)]
     for lane in fp.lanes:
 
@@ -451,13 +456,16 @@ def diagnose_run(field_name: str, planner: str, count: int, seed: int) -> dict[s
     return {"t90_s": combined, "vehicles": rows}
 
 
-def diagnose(cases: Sequence[tuple[str, int]], names: Sequence[str], seeds: int) -> str:
+def diagnose(
+    cases: Sequence[tuple[str, int]], names: Sequence[str], seeds: int,
+    extra: dict[str, Any] | None = None,
+) -> str:  # fmt: skip
     """The ``--diagnose`` report (markdown): per case and row, every vehicle of seed 1,
     then the combined time to 90 % and the medians over seeds 1..``seeds``."""
     out = []
     for field_name, count in cases:
         for name in names:
-            runs = [diagnose_run(field_name, name, count, s) for s in range(1, seeds + 1)]
+            runs = [diagnose_run(field_name, name, count, s, extra) for s in range(1, seeds + 1)]
             rows = []
             for v in runs[0]["vehicles"]:
                 t90 = v["t90_part_s"]
@@ -477,7 +485,8 @@ def diagnose(cases: Sequence[tuple[str, int]], names: Sequence[str], seeds: int)
             slows = [[v["slow_s"] for v in r["vehicles"]] for r in runs]
             legs = [[v["stretch_m"] for v in r["vehicles"]] for r in runs]
             out += [
-                f"### {field_name}, N = {count}, {name}",
+                f"### {field_name}, N = {count}, {name}"
+                + "".join(f" + {k}={v}" for k, v in (extra or {}).items()),
                 "",
                 md_table(
                     [
@@ -520,6 +529,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cache", default="out/bench_cache/fleet.pkl", help="'' to disable")
     p.add_argument("--no-run", action="store_true", help="report from the cache only")
     p.add_argument("--out", default=str(RESULTS_DIR / "fleet.md"), help="report file")
+    p.add_argument("--extra", action="append", default=[], metavar="KEY=VALUE",
+                   help="with --diagnose: a technique option added to every chaotic row's "
+                   "planner (repeatable), e.g. ray_candidates=256")  # fmt: skip
     p.add_argument("--diagnose", default="", metavar="FIELD:N,...",
                    help="print where the chaotic rows' time goes, per vehicle, for these "
                    "(field, N) cases (seeds 1..--seeds; rows: --planners, default rays "
@@ -999,6 +1011,8 @@ def run(args: argparse.Namespace) -> int:
             raise CLIError(
                 f"--planners: unknown planner {name!r}; one of {', '.join(known + variants)}"
             )
+    if args.extra and not args.diagnose:
+        raise CLIError("--extra: only with --diagnose (the bench's rows are fixed)")
     if args.diagnose:
         cases = []
         for item in (c for c in args.diagnose.split(",") if c):
@@ -1010,7 +1024,19 @@ def run(args: argparse.Namespace) -> int:
         rows = [p for p in names if parse_planner(p) is not None]
         if args.planners == "all":
             rows = [f"{PRIMARY} partition", f"{PRIMARY} partition{FIXED}"]
-        print(diagnose(cases, rows, args.seeds), flush=True)
+        extra = None
+        if args.extra:
+            from uavchaos.cli.plan import parse_extra
+            from uavchaos.errors import InvalidInputError
+            from uavchaos.planning.techniques import check_extra
+
+            try:
+                extra = parse_extra(args.extra)
+                check_extra(extra)
+            except InvalidInputError as exc:
+                raise CLIError(f"--extra {exc.field.removeprefix('planner.extra.')}: "
+                               f"{exc.reason}") from None  # fmt: skip
+        print(diagnose(cases, rows, args.seeds, extra), flush=True)
         return 0
     jobs = [(f, p, n, s, float(args.window)) for f in fields for n in counts for p in names
             for s in range(1, args.seeds + 1)]  # fmt: skip
