@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from shapely.geometry import Polygon, box
 
 from uavchaos.planning.dynamics import _speed_for_distance, stopping_distance_kernel
 from uavchaos.planning.environment import Environment, get_preset
@@ -47,7 +48,9 @@ def reference_speeds(x, y, tx, ty, rev, v0, vehicle: Vehicle, free_space) -> np.
         blim[i] = lim * lim
         if i + 1 < n:
             c = tx[i] * tx[i + 1] + ty[i] * ty[i + 1]
-            kk[i] = 2.0 * math.hypot(x[i + 1] - x[i], y[i + 1] - y[i]) * amax * _SLACK
+            # numpy's hypot is libm's, as numba's (Python's math.hypot may differ by an ulp)
+            chord = float(np.hypot(x[i + 1] - x[i], y[i + 1] - y[i]))
+            kk[i] = 2.0 * chord * amax * _SLACK
             qq[i] = max(8.0 * (1.0 - c), 0.0)
     for i in range(n - 1):
         if qq[i] > 0.0:
@@ -74,9 +77,19 @@ def compiled_speeds(x, y, v0, vehicle: Vehicle, free_space):
     return scratch[-1], tx, ty, rev
 
 
-def path_windows(preset: str, speed: float, seed: int, length: int, count: int):
+def wavy_disc() -> Environment:
+    """A field of 400 edges with rounded obstacles (the envelope tests many edges)."""
+    ang = np.linspace(0, 2 * np.pi, 400, endpoint=False)
+    r = 100 + 8 * np.sin(7 * ang)
+    area = Polygon(np.c_[100 + r * np.cos(ang), 100 + r * np.sin(ang)])
+    obs = [box(60 + 30 * i, 90, 70 + 30 * i, 100).buffer(2, quad_segs=16) for i in range(3)]
+    return Environment(area, obs, (50.0, 100.0))
+
+
+def path_windows(preset, speed: float, seed: int, length: int, count: int):
     """Windows of a real multicopter path (walls, obstacles, transit legs, reversals)."""
-    p = make_planner(get_preset(preset), Vehicle(speed_mps=speed, model="multicopter"),
+    env = get_preset(preset) if isinstance(preset, str) else preset
+    p = make_planner(env, Vehicle(speed_mps=speed, model="multicopter"),
                      Sensor(1.0), PlannerConfig(seed=seed, transit="logistic",
                                                 techniques=("orientation", "zoning")),
                      StopCondition(0.3, max_time_s=600))  # fmt: skip
@@ -90,9 +103,10 @@ def path_windows(preset: str, speed: float, seed: int, length: int, count: int):
 
 
 @pytest.mark.parametrize(("preset", "speed"), [("50m-5obs", 5.0), ("50m-5obs", 12.0),
-                                               ("200m-4obs", 1.0)])  # fmt: skip
+                                               ("200m-4obs", 1.0), ("wavy", 12.0)])  # fmt: skip
 def test_the_compiled_profile_is_the_plain_two_pass_profile_bit_for_bit(preset, speed):
-    p, windows = path_windows(preset, speed, seed=3, length=400, count=6)
+    env = wavy_disc() if preset == "wavy" else preset
+    p, windows = path_windows(env, speed, seed=3, length=400, count=6)
     cast = 0
     for x, y in windows:
         for v0 in (0.0, 0.4 * speed):

@@ -203,13 +203,18 @@ def profile_kernel(
     reach = stopping_distance_kernel(vmax, amax, jmax, delay) + 1.0
     # a lower bound of the distance to the nearest edge, minus the envelope's reach: while
     # it is positive the envelope cannot meet an edge and its ray is not cast (exact
-    # distance at a sample, then less the path length flown since)
+    # distance at a sample, then less the path length flown since). A distance that
+    # falls short by some metres cannot clear the reach before that much more path has
+    # been flown (it grows at most as fast): ``wait``, so near walls it is not
+    # recomputed at every sample
     clear = -1.0
+    wait = 0.0
     for i in range(n):
         lim = 0.0 if reverse[i] else vmax
         if lim > 0.0 and 0 < i < n - 1:  # braking envelope along the tangent
-            if clear <= 0.0:
+            if clear <= 0.0 and wait <= 0.0:
                 clear = _edge_distance(x[i], y[i], edges) - reach - _CLEAR_M
+                wait = -clear
             if clear <= 0.0:
                 k, t = first_crossing(
                     x[i], y[i], x[i] + tx[i] * reach, y[i] + ty[i] * reach, edges, bstart,
@@ -221,6 +226,7 @@ def profile_kernel(
         blim[i] = lim * lim
         if i + 1 < n:
             clear -= seg[i]
+            wait -= seg[i]
             c = tx[i] * tx[i + 1] + ty[i] * ty[i + 1]
             kk[i] = 2.0 * seg[i] * amax * _SLACK
             qq[i] = max(8.0 * (1.0 - c), 0.0)
