@@ -344,7 +344,8 @@ class _Buffer:
         self.n = 0
         self.length_m = 0.0
 
-    def _reserve(self, n: int) -> None:
+    def reserve(self, n: int) -> None:
+        """Room for ``n`` samples (capacity doubled as needed, buffered samples kept)."""
         cap = len(self.x)
         if n <= cap:
             return
@@ -359,7 +360,7 @@ class _Buffer:
     def append(self, x, y, d, c, ph: int, s) -> None:
         k = len(x)
         lo = self.n
-        self._reserve(lo + k)
+        self.reserve(lo + k)
         hi = lo + k
         self.x[lo:hi] = x
         self.y[lo:hi] = y
@@ -373,7 +374,7 @@ class _Buffer:
         """The buffer becomes these columns (``seg``: the chords between them)."""
         self.n = 0
         k = len(x)
-        self._reserve(k)
+        self.reserve(k)
         self.x[:k], self.y[:k], self.d[:k], self.c[:k], self.ph[:k] = x, y, d, c, ph
         self.s[1:k] = seg
         self.n = k
@@ -474,7 +475,7 @@ class TrajectoryShaper:
         d = np.asarray(block.down_m, dtype=np.float64)
         c = np.asarray(block.coverage, dtype=np.float64)
         lo = b.n
-        b._reserve(lo + k)
+        b.reserve(lo + k)
         if _append_kernel(b.x, b.y, b.d, b.c, b.s, lo, x, y, d, c, px, py):
             b.ph[lo : lo + k] = self._phase_id(block.phase)
             b.n = lo + k
