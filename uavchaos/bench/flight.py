@@ -771,11 +771,17 @@ def _plan_wall(
     return time.process_time() - t, float(res.t_s[-1]), shaping[0]
 
 
+#: runs per seed and model in :func:`speed_check` (the fastest is kept)
+SPEED_RUNS = 3
+
+
 def speed_check(seeds: Sequence[int] = (1, 2, 3)) -> str:
     """Planning cost of the multicopter model: CPU time per simulated second of a plan of
-    the 200 m preset to 90 %, multicopter over unicycle: each seed planned twice in a row
-    per model (the first run also warms the compiled kernels and caches), the faster run
-    kept (on a shared machine a run only gets slower), median over ``seeds``."""
+    the 200 m preset to 90 %, multicopter over unicycle: each seed planned ``SPEED_RUNS`` times
+    per model, the models interleaved so that load changes hit both alike (the first run
+    also warms the compiled kernels and caches), the fastest run kept (on a shared
+    machine a run only gets slower: load, and fresh memory, which a virtual machine may
+    hand out slowly), median over ``seeds``."""
     import gc
 
     from uavchaos.planning.environment import get_preset
@@ -794,13 +800,14 @@ def speed_check(seeds: Sequence[int] = (1, 2, 3)) -> str:
             rate: dict[str, list[float]] = {"unicycle": [], "multicopter": []}
             shaping: list[float] = []
             for seed in seeds:
-                for model in ("unicycle", "multicopter"):
-                    vehicle = Vehicle(speed_mps=v, model=model)
-                    runs = []
-                    for _ in range(2):  # the first also warms: compiled kernels, caches
+                runs: dict[str, list[tuple[float, float, float]]] = {}
+                for _ in range(SPEED_RUNS):  # the first also warms: compiled kernels, caches
+                    for model in ("unicycle", "multicopter"):
                         gc.collect()
-                        runs.append(_plan_wall(env, vehicle, cfg, seed))
-                    wall, sim, shape_s = min(runs, key=lambda r: r[0] / r[1])
+                        vehicle = Vehicle(speed_mps=v, model=model)
+                        runs.setdefault(model, []).append(_plan_wall(env, vehicle, cfg, seed))
+                for model, done in runs.items():
+                    wall, sim, shape_s = min(done, key=lambda r: r[0] / r[1])
                     rate[model].append(wall / sim)
                     if model == "multicopter":
                         shaping.append(shape_s / sim)
@@ -811,8 +818,9 @@ def speed_check(seeds: Sequence[int] = (1, 2, 3)) -> str:
     return (
         "## Planning speed of the multicopter model\n\n"
         "CPU time per simulated second of a plan of 200m-0obs to 90 % (thesis sensor, "
-        f"1 m), median of seeds {', '.join(map(str, seeds))}; each seed planned twice in a "
-        "row per model, the faster run kept (the first also warms the compiled kernels). "
+        f"1 m), median of seeds {', '.join(map(str, seeds))}; each seed planned "
+        f"{SPEED_RUNS} times per model, the models interleaved, the fastest run kept (the "
+        "first also warms the compiled kernels). "
         f"Target <= 2 x the unicycle; worst ratio **{worst:.2f} x**. *Re-timing*: the "
         "multicopter plan's time in the trajectory shaper (`uavchaos/planning/trajectory.py`"
         ", timed in place), part of its total.\n\n"
