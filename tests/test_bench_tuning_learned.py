@@ -108,7 +108,11 @@ def test_report_shows_the_learned_column_and_names_the_missing_cells():
         "0.91",
         "0.83",
     ]  # thesis, chase, rays, tuned
-    assert "not scored yet (1 of 4 cells): 50m-0obs thesis." in text
+    assert "not scored yet (1 of 4 cells): thesis (all 1 presets)." in text
+    assert T._by_row(["50m-0obs thesis", "50m-1obs chase", "50m-1obs thesis"], 3) == (
+        "thesis (50m-0obs, 50m-1obs); chase (50m-1obs)"
+    )
+    assert T._by_row(["a thesis", "b thesis"], 2) == "thesis (all 2 presets)"
     assert "other plans than the times'" in text and "50m-0obs chase" in text
 
 

@@ -92,6 +92,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--no-run", action="store_true", help="with --learned-only: report from the caches only"
     )
     p.add_argument(
+        "--learned-workers",
+        type=int,
+        default=1,
+        help="with --learned-only: worker processes (--workers stays the study's, as reported)",
+    )
+    p.add_argument(
         "--learned-cache",
         default="out/bench_cache/tuning_learned.pkl",
         help="the learned intruder's scores per (preset, configuration, seeds)",
@@ -870,6 +876,18 @@ def _learned_cell(
     return cell, None
 
 
+def _by_row(cells: list[str], presets: int) -> str:
+    """``["50m-0obs thesis", ...]`` as "thesis (all 12 presets); chase (50m-0obs, ...)"."""
+    per: dict[str, list[str]] = {}
+    for c in cells:
+        preset, row = c.split(" ", 1)
+        per.setdefault(row, []).append(preset)
+    return "; ".join(
+        f"{row} ({f'all {presets} presets' if len(ps) == presets else ', '.join(ps)})"
+        for row, ps in per.items()
+    )
+
+
 def report(
     results: dict[str, dict[str, Any]],
     args: argparse.Namespace,
@@ -984,7 +1002,7 @@ def report(
             f"**{met} of {n}** presets."
             + (
                 f" Learned intruder not scored yet ({len(missing)} of {4 * n} cells): "
-                + ", ".join(missing)
+                + _by_row(missing, n)
                 + "."
                 if missing
                 else ""
@@ -1105,7 +1123,7 @@ def _learned_only(args: argparse.Namespace) -> int:
 
     if args.learned_cache:
         run_cached(
-            jobs, learned_job, learned_key, args.workers, Path(args.learned_cache),
+            jobs, learned_job, learned_key, args.learned_workers, Path(args.learned_cache),
             run=not args.no_run, announce="learned intruder (bench tuning)", progress=progress,
         )  # fmt: skip
     _write_report(results, args)
