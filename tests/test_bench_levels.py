@@ -68,3 +68,31 @@ def test_the_cross_report_lists_what_is_missing():
     assert "**0.50**" in text
     assert "Not computed yet: thesis.md Table 3: arnold none, index 2 (50m-5obs)." in text
     assert np.isclose(float(np.median(row.t90_s)) / row.bound_s, 2.75)
+
+
+def test_bench_flight_scores_the_levels_at_more_speeds(monkeypatch, tmp_path, capsys):
+    """``--intruder-level-speeds``: the levels' rows get the learned intruder at those
+    speeds too (a report section per speed); a speed that is not flown is an error."""
+    from uavchaos.bench import flight
+    from uavchaos.cli import main
+
+    asked: list = []
+
+    def fake_intruder(jobs, workers, cache, no_run=False):
+        asked.extend(jobs)
+        return {}
+
+    monkeypatch.setattr(flight, "run_intruder", fake_intruder)
+    monkeypatch.setattr(flight, "run_jobs", lambda jobs, *a, **k: {})
+    monkeypatch.setattr(flight, "figures", lambda *a, **k: [])
+    monkeypatch.setattr(flight, "RESULTS_DIR", tmp_path)
+    argv = ["bench", "flight", "--skip-speed", "--fields", "50m-5obs", "--speeds", "5,10",
+            "--intruder-planners", "boustrophedon sweep", "--intruder-speed", "10"]  # fmt: skip
+    assert main([*argv, "--intruder-level-speeds", "5"]) == 0
+    at5 = sorted(j[1] for j in asked if j[2] == 5.0)
+    assert at5 == sorted(flight.LEVEL_ROWS.values())
+    assert [j[1] for j in asked if j[2] == 10.0] == ["boustrophedon sweep"]
+    assert "--intruder-level-speeds 5" in (tmp_path / "flight.md").read_text()
+    for bad in ("7", "10", "x"):
+        assert main([*argv, "--intruder-level-speeds", bad]) == 2
+        assert "--intruder-level-speeds" in capsys.readouterr().err

@@ -418,6 +418,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="planners scored by the learned intruder at --intruder-speed ('' none, or all)",
     )
     p.add_argument("--intruder-speed", type=float, default=INTRUDER_SPEED_MPS)
+    p.add_argument(
+        "--intruder-level-speeds", default="", metavar="V,V",
+        help="also score the unpredictability levels' rows with the learned intruder at "
+        "these speeds (comma list, each one of --speeds), a section per speed",
+    )  # fmt: skip
     p.add_argument("--intruder-train-seeds", type=int, default=len(INTRUDER_TRAIN_SEEDS),
                    help="training flights: seeds 11..10+N")  # fmt: skip
     p.add_argument("--intruder-test-seeds", type=int, default=len(INTRUDER_TEST_SEEDS),
@@ -480,6 +485,7 @@ def _fmt(m: tuple[float, float, float]) -> str:
 def report(results: dict[str, FlightRun], seeds: int, fields: Sequence[str],
            speeds: Sequence[float], planners: Sequence[str], elapsed_s: float,
            intruder: tuple[Sequence[str], float, Sequence[int], Sequence[int]] | None = None,
+           level_speeds: Sequence[float] = (),
            ) -> str:  # fmt: skip
     from uavchaos.planning.options import PRODUCT_UNPREDICTABILITY
 
@@ -563,6 +569,8 @@ def report(results: dict[str, FlightRun], seeds: int, fields: Sequence[str],
             f" --intruder-planners '{which}' --intruder-speed {ispeed:g} "
             f"--intruder-train-seeds {len(train)} --intruder-test-seeds {len(test)}"
         )
+        if level_speeds:
+            cmd += " --intruder-level-speeds " + ",".join(f"{v:g}" for v in level_speeds)
     return (
         "# Flown coverage at drone speeds\n\n"
         f"Machine: {machine_line()}. Command: `{cmd}` ({elapsed_s / 60:.1f} min for the runs "
@@ -635,6 +643,21 @@ def run(args: argparse.Namespace) -> int:
     train = tuple(range(11, 11 + args.intruder_train_seeds))
     test = tuple(range(1, 1 + args.intruder_test_seeds))
     ijobs = [(f, n, args.intruder_speed, train, test) for f in fields for n in inames]
+    try:
+        lspeeds = [float(v) for v in args.intruder_level_speeds.split(",") if v.strip()]
+    except ValueError:
+        lspeeds = [math.nan]
+    if any(v not in speeds or v == args.intruder_speed for v in lspeeds):
+        from uavchaos.cli import CLIError
+
+        raise CLIError(
+            f"--intruder-level-speeds: expected speeds of --speeds other than "
+            f"--intruder-speed, got {args.intruder_level_speeds!r}"
+        )
+    level_jobs = {
+        v: [(f, n, v, train, test) for f in fields for n in LEVEL_ROWS.values() if n in names]
+        for v in lspeeds
+    }
     # the intruder's table reads the flown times at its speed (and the sweep's)
     ispeed = [] if args.intruder_speed in speeds or not inames else [args.intruder_speed]
     jobs += [(f, p, v, s, False) for f in fields for v in ispeed
@@ -643,13 +666,17 @@ def run(args: argparse.Namespace) -> int:
     cache = Path(args.cache) if args.cache else None
     results = run_jobs(jobs, args.workers, cache, args.no_run)
     icache = Path(args.intruder_cache) if args.intruder_cache else None
-    scores = run_intruder(ijobs, args.workers, icache, args.no_run)
+    scores = run_intruder([*ijobs, *(j for js in level_jobs.values() for j in js)],
+                          args.workers, icache, args.no_run)  # fmt: skip
     md = report(results, args.seeds, fields, speeds, names, time.perf_counter() - t0,
-                intruder=(inames, args.intruder_speed, train, test))  # fmt: skip
+                intruder=(inames, args.intruder_speed, train, test),
+                level_speeds=lspeeds)  # fmt: skip
     figs = figures(fields, speeds, names, results)
     md += "\n" + "\n".join(f"![{c}]({p})" for p, c in figs) + "\n"
     if ijobs:
         md += "\n" + intruder_report(results, scores, ijobs)
+    for js in level_jobs.values():
+        md += "\n" + intruder_report(results, scores, js)
     if not args.skip_speed:
         md += "\n" + speed_check() + "\n"
     if args.mavlink_check:
