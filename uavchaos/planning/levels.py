@@ -16,8 +16,10 @@ learned intruder's 30 s error / stay (worst preset):
 | high | rays, legs <= 10 s, picks >= 90 deg apart | 1.15 | 0.85 |
 
 At drone speeds (``bench flight``, flown at 10 m/s) ``fast`` is the fastest chaotic
-planner but learnable on a 500 m field (0.58); ``high`` keeps 0.81 or more on every field
-at up to 1.33 x fast's flown time. Picks 60 deg apart (the first ``high``) gave 0.77 there.
+planner but learnable on a 500 m field with a camera footprint (0.43); ``high`` keeps 0.85
+or more on every field at up to 1.43 x fast's flown time. Picks 60 deg apart (the first
+``high``) gave 0.79 there. (The 500 m field's figures are those with the zoning
+criterion's footprint count, ``visit_count`` auto; before it, 0.58, 0.81 and 0.77.)
 """
 
 from __future__ import annotations
