@@ -127,8 +127,6 @@ def default_partition_cell_m(env: Environment, sensors: Sequence[Sensor]) -> flo
     return max(finest, math.sqrt((maxx - minx) * (maxy - miny) / _PARTITION_CELLS))
 
 
-
-
 def lane_block_steps(block_steps: int, region_m2: float, area_m2: float) -> int:
     """The planner window (``block_steps``) of a vehicle flying a region of ``region_m2``
     of an area whose free region is ``area_m2`` (``lane_windows="scaled"``).
