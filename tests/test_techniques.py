@@ -12,7 +12,7 @@ from tests.test_hybrid import check_safe
 from uavchaos.planning.environment import get_preset
 from uavchaos.planning.freespace import segment_is_free
 from uavchaos.planning.planner import Planner, PlannerConfig
-from uavchaos.planning.techniques import TECHNIQUES, build_techniques
+from uavchaos.planning.techniques import TECHNIQUES, technique_names
 from uavchaos.planning.techniques.transit import (
     chaotic_line,
     make_walker,
@@ -196,8 +196,10 @@ def test_retime_never_exceeds_speed_and_drops_zero_segments() -> None:
 
 # ------------------------------------------------------------------- other techniques
 def test_registry_has_the_thesis_techniques_and_ours() -> None:
-    build_techniques(PlannerConfig())
-    assert {"orientation", "zoning", "scaling", "frontier", "chase"} <= set(TECHNIQUES)
+    # technique_names() loads the registry (a plain PlannerConfig builds nothing)
+    names = set(technique_names())
+    assert {"orientation", "zoning", "scaling", "frontier", "chase", "rays"} <= names
+    assert names == set(TECHNIQUES)
 
 
 def test_orientation_switches_index_when_coverage_stalls() -> None:

@@ -23,7 +23,7 @@ from uavchaos.planning.dynamics import (
 )
 from uavchaos.planning.environment import Environment, get_preset
 from uavchaos.planning.planner import Planner, PlannerConfig, make_planner
-from uavchaos.planning.techniques import TECHNIQUES
+from uavchaos.planning.techniques import technique_names
 from uavchaos.planning.types import Sensor, StopCondition, Vehicle
 from uavchaos.systems import SYSTEMS
 
@@ -83,7 +83,7 @@ def test_stopping_distance_matches_the_reference_numbers():
 star_polygon = star_polygons(15.0, 60.0)
 
 TECHNIQUE_SETS = [()] + [
-    ("orientation", name) for name in sorted(TECHNIQUES) if name != "orientation"
+    ("orientation", name) for name in sorted(technique_names()) if name != "orientation"
 ]
 
 
