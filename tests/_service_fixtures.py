@@ -82,3 +82,11 @@ def wait_finished(
             return m
         time.sleep(0.025)
     raise AssertionError(f"mission still running: {m}")
+
+
+def finished_metrics(c: TestClient, mission_id: str) -> dict[str, Any]:
+    """The mission's metrics.json once it has finished."""
+    wait_finished(c, mission_id)
+    r = c.get(f"/v1/missions/{mission_id}/artifacts/metrics.json")
+    assert r.status_code == 200, r.text
+    return r.json()

@@ -15,7 +15,7 @@ from service.config import Settings
 from service.fleet import make_fleet_planner
 from service.routers.artifacts import regenerate_plan
 from service.schemas import MissionCreate
-from tests._service_fixtures import client, create, wait_finished
+from tests._service_fixtures import client, create, finished_metrics
 from uavchaos.planning.fleet import vehicle_seed
 from uavchaos.planning.intruder import Track
 from uavchaos.planning.planner import make_planner
@@ -40,26 +40,19 @@ def _fleet(seed: int = 8, **over):
     return body
 
 
-def _metrics(c, mid):
-    wait_finished(c, mid)
-    r = c.get(f"/v1/missions/{mid}/artifacts/metrics.json")
-    assert r.status_code == 200, r.text
-    return r.json()
-
-
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("fleet-intruder")
     cache = tmp / "models"
     before = si.TRAININGS
     with client(tmp, intruder_cache_dir=cache, intruder_train_seeds=SEEDS) as c:
-        first = _metrics(c, create(c, _fleet())["id"])
+        first = finished_metrics(c, create(c, _fleet())["id"])
         after_first = si.TRAININGS
         files = {f: (f.stat().st_ino, f.stat().st_size) for f in cache.glob("*.pkl")}
-        second = _metrics(c, create(c, _fleet(name="again"))["id"])
+        second = finished_metrics(c, create(c, _fleet(name="again"))["id"])
         after_second = si.TRAININGS
         files2 = {f: (f.stat().st_ino, f.stat().st_size) for f in cache.glob("*.pkl")}
-        plain = _metrics(c, create(c, _fleet(metrics={}))["id"])
+        plain = finished_metrics(c, create(c, _fleet(metrics={}))["id"])
         yield {
             "first": first,
             "second": second["learned_intruder"],

@@ -6,7 +6,12 @@ from __future__ import annotations
 import pytest
 
 import service.intruder as si
-from tests._service_fixtures import client, create, small_mission, wait_finished
+from tests._service_fixtures import (
+    client,
+    create,
+    finished_metrics,
+    small_mission,
+)
 
 SEEDS = [3, 4, 5, 6]  # training seeds (settings); missions use 5 (among them) and 8
 
@@ -24,28 +29,21 @@ def _body(seed: int, **over):
     return small_mission(**{**body, **over})
 
 
-def _metrics(c, mid):
-    wait_finished(c, mid)
-    r = c.get(f"/v1/missions/{mid}/artifacts/metrics.json")
-    assert r.status_code == 200, r.text
-    return r.json()
-
-
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("intruder")
     cache = tmp / "models"
     before = si.TRAININGS
     with client(tmp, intruder_cache_dir=cache, intruder_train_seeds=SEEDS) as c:
-        first = _metrics(c, create(c, _body(8))["id"])
+        first = finished_metrics(c, create(c, _body(8))["id"])
         after_first = si.TRAININGS
         files = sorted(cache.glob("*.pkl"))
         stats = [(f.stat().st_ino, f.stat().st_size, f.stat().st_mtime_ns) for f in files]
-        second = _metrics(c, create(c, _body(8, name="again"))["id"])
+        second = finished_metrics(c, create(c, _body(8, name="again"))["id"])
         after_second = si.TRAININGS
         stats2 = [(f.stat().st_ino, f.stat().st_size, f.stat().st_mtime_ns) for f in files]
-        own = _metrics(c, create(c, _body(5))["id"])  # its seed is a configured one
-        plain = _metrics(c, create(c, _body(8, metrics={}))["id"])
+        own = finished_metrics(c, create(c, _body(5))["id"])  # its seed is a configured one
+        plain = finished_metrics(c, create(c, _body(8, metrics={}))["id"])
         yield {
             "first": first["learned_intruder"],
             "second": second["learned_intruder"],
