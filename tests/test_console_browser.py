@@ -480,10 +480,17 @@ def test_a_fleet_flight_shows_one_styled_marker_and_block_per_vehicle(
         expect(page.locator("#legend")).to_contain_text("flown track, vehicle 1")
         first = [markers.nth(k).bounding_box() for k in range(2)]
         cov0 = float(dd(page, "coverage flown", "#flights").split()[0])
-        page.wait_for_timeout(2000)
-        later = [markers.nth(k).bounding_box() for k in range(2)]
-        for a, b in zip(first, later, strict=True):
-            assert abs(b["x"] - a["x"]) + abs(b["y"] - a["y"]) > 4, (first, later)
+        # every marker moves (polled: a multicopter stops for a second or two at a turn,
+        # so one fixed 2 s sample can catch a vehicle nearly still)
+        moved = [False, False]
+        for _ in range(40):
+            page.wait_for_timeout(500)
+            later = [markers.nth(k).bounding_box() for k in range(2)]
+            for k, (a, b) in enumerate(zip(first, later, strict=True)):
+                moved[k] |= abs(b["x"] - a["x"]) + abs(b["y"] - a["y"]) > 4
+            if all(moved):
+                break
+        assert all(moved), (first, later)
         cov1 = float(dd(page, "coverage flown", "#flights").split()[0])
         assert cov1 > cov0, (cov0, cov1)
         page.locator("#flights section.flight").first.scroll_into_view_if_needed()
