@@ -275,7 +275,6 @@ class RayChase(MapZoning):
         #: planner samples emitted when it was chosen); used only if nothing flew since
         self._pending: tuple[float, float, float, float, int] | None = None
         self.fillets = 0
-        self._hold = 0.0  # while a corner's next leg is chosen: the held stretch (m)
         self.rays = 0
         self.fallbacks = 0
         self._heading: float | None = None
@@ -431,9 +430,7 @@ class RayChase(MapZoning):
         covered = grid.covered.copy()
         px, py = float(planner.pos[0]), float(planner.pos[1])
         mark_segment(px, py, ex, ey, covered, grid.free, grid.meta)
-        self._hold = hold
-        nxt = self.choose(planner, origin=(ex, ey), covered=covered)
-        self._hold = 0.0
+        nxt = self.choose(planner, origin=(ex, ey), covered=covered, hold=hold)
         fillet = None
         rounded = None if nxt is None else self._fillet(_angle(nxt[0], theta), hold, nxt[1])
         if nxt is not None and rounded is not None:
@@ -470,11 +467,12 @@ class RayChase(MapZoning):
 
     def choose(
         self, planner: PlannerView, origin: tuple[float, float] | None = None,
-        covered: np.ndarray | None = None,
+        covered: np.ndarray | None = None, hold: float = 0.0,
     ) -> tuple[float, float] | None:  # fmt: skip
         """(heading, length) of the leg to fly from ``origin`` (default: the vehicle's
         position) over the map ``covered`` (default: the planner's), or None when no ray
-        gains a cell."""
+        gains a cell. ``hold``: the metres of the current leg not flown yet (a corner
+        being rounded: a turn into a ray is then scored as the rounded turn's loss)."""
         grid = planner.grid
         fs = planner.free_space
         edges, bstart, bidx, bmeta = fs.arrays
@@ -509,7 +507,7 @@ class RayChase(MapZoning):
             )  # fmt: skip
             turn, accel = self.turn_s if self._turns(theta) else -1.0, self.turn_accel
             if turn >= 0.0 and self.fillet_m > 0.0 and self._heading is not None:
-                rounded = self._fillet(_angle(theta, self._heading), self._hold, length)
+                rounded = self._fillet(_angle(theta, self._heading), hold, length)
                 if rounded is not None:
                     turn, accel = rounded[2], 0.0
             score, cut, gained = best_cut(out, n, length, self.min_m, v, turn, accel, slack)
