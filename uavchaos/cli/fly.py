@@ -24,7 +24,9 @@ skips the read). The area is also a predictive fence (``--fence-margin``,
 ``--fence-action``): see docs/mavlink.md.
 
 A fleet (issue 12, docs/fleet.md "Flying a fleet"): ``--vehicles N`` or ``--fleet
-fleet.json`` (the format of ``uavchaos plan --fleet``) with one ``--connect`` per vehicle,
+fleet.json`` (the format of ``uavchaos plan --fleet``) with the fleet options of ``uavchaos
+plan`` (``--strategy partition|shared``, ``--goal-radius-m``, ``--goal-rule``,
+``--lane-windows``, ``--deconfliction``, ...) and one ``--connect`` per vehicle,
 or one ``--connect`` whose port is the base (vehicle k on port + k, as ``python -m
 sitl_mock --count N`` serves them); ``--sysid`` (repeatable) or ``--sysid-base B``
 name the system ids; each vehicle starts where it stands::
@@ -93,22 +95,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="one --connect carries every vehicle, told apart by --sysid / --sysid-base",
     )
-    fleet.add_argument(
-        "--deconfliction",
-        choices=("layers", "horizontal"),
-        default="layers",
-        help="layers (default) or horizontal, as for `uavchaos plan`",
-    )
-    fleet.add_argument(
-        "--separation", type=float, default=5.0, metavar="M", help="horizontal, m (default 5)"
-    )
-    fleet.add_argument(
-        "--vertical-separation",
-        type=float,
-        default=5.0,
-        metavar="M",
-        help="altitude layer spacing, m (default 5)",
-    )
+    from uavchaos.cli.plan import add_fleet_flags
+
+    add_fleet_flags(fleet)  # --strategy ... --vertical-separation, as for `uavchaos plan`
     fleet.add_argument(
         "--start-tolerance",
         type=float,
@@ -388,6 +377,9 @@ def run(args: argparse.Namespace) -> int:
         return run_fleet(args)
     if args.sysid or args.sysid_base is not None or args.shared_link:
         raise CLIError("--sysid / --sysid-base / --shared-link need --vehicles N or --fleet FILE")
+    from uavchaos.cli.plan import check_no_fleet_flags
+
+    check_no_fleet_flags(args)
     if len(args.connect) != 1:
         raise CLIError("one --connect for one vehicle (several need --vehicles or --fleet)")
     args.connect = args.connect[0]

@@ -95,22 +95,13 @@ def _items(args: argparse.Namespace) -> tuple[str, list[Any]]:
     return "--fleet", items
 
 
-def _deconfliction(args: argparse.Namespace) -> Any:
-    from uavchaos.planning.fleet import Deconfliction
-
-    try:
-        return Deconfliction(args.deconfliction, args.separation, args.vertical_separation)
-    except InvalidInputError as exc:
-        flags = {
-            "deconfliction.separation_m": "--separation",
-            "deconfliction.vertical_separation_m": "--vertical-separation",
-        }
-        raise InvalidInputError(flags.get(exc.field, "--deconfliction"), exc.reason) from None
-
-
-def run_fleet(args: argparse.Namespace) -> int:
+def _prepare(args: argparse.Namespace) -> tuple[Any, ...]:
+    """Everything checked and built before connecting: (flag, items, env, sensor, conns,
+    sysids, fleet_options, base FlightConfig, signing key, PlannerConfig). Bad input is
+    an error naming the flag, before anything is connected or flown."""
     from uavchaos.cli.fly import _check_limits, _environment, _vehicle, planner_config
-    from uavchaos.mavlink import FlightConfig, MavlinkError, parse_origin
+    from uavchaos.cli.plan import fleet_planner_options
+    from uavchaos.mavlink import FlightConfig, parse_origin
     from uavchaos.planning.fleet.specs import vehicle_specs
     from uavchaos.planning.types import Sensor
 
@@ -134,7 +125,9 @@ def run_fleet(args: argparse.Namespace) -> int:
         raise InvalidInputError(
             "--shared-link", "the vehicles of one link are told apart by --sysid / --sysid-base"
         )
-    deconfliction = _deconfliction(args)
+    # the fleet options of `uavchaos plan` (strategy, goal rule, lane windows,
+    # deconfliction), with the strategy's policies checked
+    fleet_options = fleet_planner_options(args)
     _check_limits(args)
     # every planner flag, as for one vehicle (the product default when none is given),
     # validated before connecting
@@ -164,10 +157,15 @@ def run_fleet(args: argparse.Namespace) -> int:
         max_accel_mps2=args.max_accel,
         max_jerk_mps3=args.max_jerk,
     )
+    return flag, items, env, sensor, conns, sysids, fleet_options, base, key, config
+
+
+def run_fleet(args: argparse.Namespace) -> int:
+    from uavchaos.mavlink import MavlinkError
+
+    prepared = _prepare(args)
     try:
-        summary = asyncio.run(
-            _fly(args, flag, items, env, sensor, conns, sysids, deconfliction, base, key, config)
-        )
+        summary = asyncio.run(_fly(args, *prepared))
     except MavlinkError as exc:
         sys.stderr.write(f"uavchaos fly: flight failed: {exc}\n")
         return 1
@@ -196,6 +194,73 @@ def run_fleet(args: argparse.Namespace) -> int:
         )
         return 1
     return 0
+
+
+def standing_specs(
+    args: argparse.Namespace,
+    flag: str,
+    items: list[Any],
+    sensor: Any,
+    standing: list[tuple[float, float]],
+) -> list[Any]:
+    """The VehicleSpecs of the fleet standing at ``standing`` (reported positions, plan
+    frame): the flags' vehicle and sensor with the file's entries; a fleet file's
+    ``start_ne`` must be within ``--start-tolerance`` of where its vehicle stands."""
+    from uavchaos.cli.fly import _vehicle
+    from uavchaos.planning.fleet import VehicleSpec
+    from uavchaos.planning.fleet.specs import vehicle_specs
+
+    for k, item in enumerate(items):
+        if isinstance(item, dict) and "start_ne" in item:
+            want = tuple(float(v) for v in item["start_ne"])
+            d = math.dist(want, standing[k])
+            if d > args.start_tolerance:
+                raise InvalidInputError(
+                    f"{flag} vehicles[{k}].start_ne",
+                    f"the vehicle stands at ({standing[k][0]:.1f}, {standing[k][1]:.1f}), "
+                    f"{d:.1f} m from {list(want)} (> --start-tolerance "
+                    f"{args.start_tolerance:g} m): move it, or drop start_ne",
+                )
+    try:
+        specs = vehicle_specs(items, _vehicle(args), sensor, standing)
+    except InvalidInputError as exc:
+        raise InvalidInputError(f"{flag} {exc.field}", exc.reason) from None
+    return [VehicleSpec(s.vehicle, s.sensor, standing[k]) for k, s in enumerate(specs)]
+
+
+def plan_fleet(
+    args: argparse.Namespace,
+    flag: str,
+    env: Any,
+    specs: list[Any],
+    config: Any,
+    fleet_options: dict[str, Any],
+) -> tuple[Any, Any]:
+    """The FleetPlanner the fleet flies and its FleetPlan (streams, part fences,
+    separation), with the fleet options of the flags (``plan.fleet_planner_options``:
+    strategy, goal rule, lane windows, deconfliction). No connection: ``_fly`` calls it
+    with the specs at the reported positions and the autopilots' limits; a test or a dry
+    run can call it with :func:`standing_specs` alone. Bad input names the flag."""
+    from uavchaos.mavlink.fleet import FleetPlan
+    from uavchaos.planning.fleet import FleetPlanner
+    from uavchaos.planning.types import StopCondition
+
+    try:
+        fp = FleetPlanner(
+            env,
+            specs,
+            config,
+            StopCondition(target_coverage=args.target, max_time_s=args.max_time),
+            **fleet_options,
+        )
+        return fp, FleetPlan.from_planner(fp, fence_margin_m=args.fence_margin)
+    except InvalidInputError as exc:
+        field = exc.field
+        if field.endswith("fence_margin_m"):
+            raise InvalidInputError("--fence-margin", exc.reason) from None
+        if field == "deconfliction.policy":
+            raise InvalidInputError("--deconfliction", exc.reason) from None
+        raise InvalidInputError(f"{flag} {field}", exc.reason) from None
 
 
 async def _standing_positions(
@@ -239,17 +304,14 @@ async def _fly(
     sensor: Any,
     conns: list[str],
     sysids: list[int | None],
-    deconfliction: Any,
+    fleet_options: dict[str, Any],
     base: Any,
     key: bytes | None,
     config: Any,
 ) -> dict[str, Any]:
-    from uavchaos.cli.fly import _vehicle
     from uavchaos.mavlink import flown_limits
-    from uavchaos.mavlink.fleet import FleetFlight, FleetPlan, connect_fleet
-    from uavchaos.planning.fleet import FleetPlanner, VehicleSpec
-    from uavchaos.planning.fleet.specs import vehicle_specs
-    from uavchaos.planning.types import StopCondition
+    from uavchaos.mavlink.fleet import FleetFlight, connect_fleet
+    from uavchaos.planning.fleet import VehicleSpec
     from uavchaos.runtime import freeze_long_lived_objects
 
     try:
@@ -266,22 +328,7 @@ async def _fly(
         standing = await _standing_positions(
             drones, args.frame, base.origin, args.heartbeat_timeout
         )
-        for k, item in enumerate(items):
-            if isinstance(item, dict) and "start_ne" in item:
-                want = tuple(float(v) for v in item["start_ne"])
-                d = math.dist(want, standing[k])
-                if d > args.start_tolerance:
-                    raise InvalidInputError(
-                        f"{flag} vehicles[{k}].start_ne",
-                        f"the vehicle stands at ({standing[k][0]:.1f}, {standing[k][1]:.1f}), "
-                        f"{d:.1f} m from {list(want)} (> --start-tolerance "
-                        f"{args.start_tolerance:g} m): move it, or drop start_ne",
-                    )
-        try:
-            specs = vehicle_specs(items, _vehicle(args), sensor, standing)
-        except InvalidInputError as exc:
-            raise InvalidInputError(f"{flag} {exc.field}", exc.reason) from None
-        specs = [VehicleSpec(s.vehicle, s.sensor, standing[k]) for k, s in enumerate(specs)]
+        specs = standing_specs(args, flag, items, sensor, standing)
         ap_limits = (
             [None] * len(drones)
             if args.no_autopilot_limits
@@ -309,24 +356,10 @@ async def _fly(
                     f"{exc.reason} (with the autopilot's limits)",
                 ) from None
             specs[k] = VehicleSpec(vehicle, s.sensor, s.start_ne)
-
-        def plan() -> Any:
-            fp = FleetPlanner(
-                env,
-                specs,
-                config,
-                StopCondition(target_coverage=args.target, max_time_s=args.max_time),
-                deconfliction=deconfliction,
-            )
-            return fp, FleetPlan.from_planner(fp, fence_margin_m=args.fence_margin)
-
-        try:  # DARP and the planners' set-up off the event loop: the links stay served
-            fp, fplan = await asyncio.to_thread(plan)
-        except InvalidInputError as exc:
-            field = exc.field
-            if field.endswith("fence_margin_m"):
-                raise InvalidInputError("--fence-margin", exc.reason) from None
-            raise InvalidInputError(f"{flag} {field}", exc.reason) from None
+        # DARP and the planners' set-up off the event loop: the links stay served
+        fp, fplan = await asyncio.to_thread(
+            plan_fleet, args, flag, env, specs, config, fleet_options
+        )
         cfgs = [
             dataclasses.replace(
                 c, max_accel_mps2=lim.max_accel_mps2, max_jerk_mps3=lim.max_jerk_mps3
@@ -357,10 +390,12 @@ async def _fly(
         return None if v is None else round(v, 3)
 
     out = rep.summary()
+    out["strategy"] = fp.strategy.name
+    out["lane_windows"] = fp.lane_windows
     out["deconfliction"] = {
-        "policy": deconfliction.policy,
-        "separation_m": deconfliction.separation_m,
-        "vertical_separation_m": deconfliction.vertical_separation_m,
+        "policy": fp.deconfliction.policy,
+        "separation_m": fp.deconfliction.separation_m,
+        "vertical_separation_m": fp.deconfliction.vertical_separation_m,
     }
     t0 = min((r.send_times_s[0] for r in rep.reports if r.send_times_s), default=0.0)
     for ev in out["separation_events"]:
@@ -376,6 +411,7 @@ async def _fly(
             "start_ne": [round(c, 3) for c in specs[k].start_ne],
             "altitude_m": fp.vehicles_flown[k].altitude_m,
             "speed_mps": fp.vehicles_flown[k].speed_mps,
+            "block_steps": fp.planners[k].config.block_steps,
             "max_accel_mps2": flown[k].max_accel_mps2,
             "max_jerk_mps3": flown[k].max_jerk_mps3,
             "limits_from": "request" if ap_limits[k] is None else "request+autopilot",

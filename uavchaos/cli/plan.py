@@ -66,8 +66,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         "are the base, planner flags given here override them (--extra key by key)",
     )
     fleet = p.add_argument_group("fleet (docs/fleet.md)")
-    for name in FleetOptions.model_fields:
-        _add_flag(fleet, FleetOptions, name)
     fleet.add_argument(
         "--vehicles",
         type=int,
@@ -82,27 +80,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help='JSON list of vehicles, e.g. [{"speed_mps": 2, "start_ne": [5, 5], '
         '"sensing_range_m": 1}]; unset fields: the flags\' values',
     )
-    fleet.add_argument(
-        "--deconfliction",
-        choices=("layers", "horizontal"),
-        default="layers",
-        help="layers (default): vehicle k at altitude + k * --vertical-separation, starts "
-        "--separation from the other parts; horizontal: parts shrunk by --separation strips",
-    )
-    fleet.add_argument(
-        "--separation",
-        type=float,
-        default=5.0,
-        metavar="M",
-        help="horizontal separation between vehicles, m (default 5)",
-    )
-    fleet.add_argument(
-        "--vertical-separation",
-        type=float,
-        default=5.0,
-        metavar="M",
-        help="spacing of the altitude layers, m (default 5)",
-    )
+    add_fleet_flags(fleet)
     patrol = p.add_argument_group("patrol scores (with --patrol and --max-time, docs/patrol.md)")
     for name in PatrolScoreOptions.model_fields:
         _add_flag(patrol, PatrolScoreOptions, name)
@@ -430,6 +408,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.vehicles is not None or args.fleet is not None:
         return run_fleet(args)
+    check_no_fleet_flags(args)
     if args.out is not None:
         _open_writer(args.out)[0].close()  # fail fast on a bad path before planning
     if args.plot is not None:
@@ -528,6 +507,103 @@ def run(args: argparse.Namespace) -> int:
 
 
 # ------------------------------------------------------------------ fleet (issue 12)
+# The fleet flags of `uavchaos plan` and `uavchaos fly` (one helper adds them, one builds
+# the FleetPlanner's options from them): every FleetOptions field (options.py), derived
+# from its declaration like the other option flags, and the Deconfliction's three. The
+# policies and defaults below are uavchaos.planning.fleet.deconfliction's POLICIES and
+# DEFAULT_*_M, spelt out so that building the parser does not import shapely
+# (tests/test_fly_fleet_options.py checks that they agree).
+_DECONFLICTION_FLAGS = (
+    ("--deconfliction", "deconfliction"),
+    ("--separation", "separation"),
+    ("--vertical-separation", "vertical_separation"),
+)
+_DECONFLICTION_DEFAULTS = {"policy": "layers", "separation_m": 5.0, "vertical_separation_m": 5.0}
+
+
+def add_fleet_flags(group: Any) -> None:
+    """Add the fleet option flags to ``group``. They default to None, so that
+    :func:`fleet_flags_given` sees which were given; :func:`fleet_planner_options` fills
+    in the declared defaults."""
+    for name in FleetOptions.model_fields:
+        _add_flag(group, FleetOptions, name)
+    group.add_argument(
+        "--deconfliction",
+        choices=("layers", "horizontal"),
+        default=None,
+        help="layers (default): vehicle k at altitude + k * --vertical-separation, starts "
+        "--separation from the other parts; horizontal (partition strategy only): parts "
+        "shrunk by --separation strips",
+    )
+    group.add_argument(
+        "--separation",
+        type=float,
+        default=None,
+        metavar="M",
+        help="horizontal separation between vehicles, m (default 5)",
+    )
+    group.add_argument(
+        "--vertical-separation",
+        type=float,
+        default=None,
+        metavar="M",
+        help="spacing of the altitude layers, m (default 5)",
+    )
+
+
+def fleet_flags_given(args: argparse.Namespace) -> list[str]:
+    """The fleet option flags given on the command line, in the help's order."""
+    given = [
+        cli_flag(FleetOptions, name)
+        for name in FleetOptions.model_fields
+        if getattr(args, _dest(FleetOptions, name), None) is not None
+    ]
+    return given + [flag for flag, dest in _DECONFLICTION_FLAGS if getattr(args, dest) is not None]
+
+
+def check_no_fleet_flags(args: argparse.Namespace) -> None:
+    """A fleet option flag without ``--vehicles`` / ``--fleet`` is an error (not ignored)."""
+    given = fleet_flags_given(args)
+    if given:
+        raise CLIError(f"{given[0]} is a fleet option: it needs --vehicles N or --fleet FILE")
+
+
+def fleet_planner_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The FleetPlanner's keyword options from the fleet flags (absent ones: the declared
+    defaults): ``deconfliction`` (a Deconfliction), ``strategy``, ``goal_radius_m``,
+    ``goal_rule``, ``lane_windows``. A bad value is an InvalidInputError naming the flag;
+    so is a policy the strategy cannot guarantee (``--deconfliction horizontal`` with
+    ``--strategy shared``), refused here, before planning or connecting, as the
+    FleetPlanner refuses it."""
+    from uavchaos.planning.fleet import Deconfliction
+    from uavchaos.planning.fleet.strategies import STRATEGIES
+
+    try:
+        options = validate(FleetOptions, option_values(args, FleetOptions))
+    except InvalidInputError as exc:
+        flag = cli_flag(FleetOptions, exc.field.removeprefix("fleet."))
+        raise InvalidInputError(f"{flag} ({exc.field})", exc.reason) from None
+    values = dict(_DECONFLICTION_DEFAULTS)
+    flags = {}
+    for key, (flag, dest) in zip(_DECONFLICTION_DEFAULTS, _DECONFLICTION_FLAGS, strict=True):
+        flags[f"deconfliction.{key}"] = flag
+        if getattr(args, dest) is not None:
+            values[key] = getattr(args, dest)
+    try:
+        deconfliction = Deconfliction(**values)
+    except InvalidInputError as exc:
+        raise InvalidInputError(flags.get(exc.field, "--deconfliction"), exc.reason) from None
+    policies = STRATEGIES[options.strategy].policies
+    if deconfliction.policy not in policies:
+        raise InvalidInputError(
+            "--deconfliction",
+            f"{deconfliction.policy!r} is not available with --strategy {options.strategy} "
+            f"(it guarantees {', '.join(policies)}): vehicles sharing one region have no "
+            "horizontal separation at every instant; use layers, or --strategy partition",
+        )
+    return {"deconfliction": deconfliction, **options.model_dump()}
+
+
 def build_fleet(args: argparse.Namespace):
     """The FleetPlanner of ``--vehicles N`` / ``--fleet FILE`` (Partition strategy).
 
@@ -539,7 +615,6 @@ def build_fleet(args: argparse.Namespace):
     flags, a missing ``start_ne`` from the same spread."""
     from uavchaos.planning.fleet import (
         MAX_VEHICLES,
-        Deconfliction,
         FleetPlanner,
         VehicleSpec,
         default_partition_cell_m,
@@ -549,21 +624,7 @@ def build_fleet(args: argparse.Namespace):
 
     if args.vehicles is not None and args.fleet is not None:
         raise CLIError("give either --vehicles N or --fleet FILE, not both")
-    try:
-        fleet_options = validate(FleetOptions, option_values(args, FleetOptions))
-    except InvalidInputError as exc:
-        name = exc.field.removeprefix("fleet.")
-        raise InvalidInputError(
-            f"{cli_flag(FleetOptions, name)} ({exc.field})", exc.reason
-        ) from None
-    try:
-        deconfliction = Deconfliction(args.deconfliction, args.separation, args.vertical_separation)
-    except InvalidInputError as exc:
-        flags = {
-            "deconfliction.separation_m": "--separation",
-            "deconfliction.vertical_separation_m": "--vertical-separation",
-        }
-        raise InvalidInputError(flags.get(exc.field, "--deconfliction"), exc.reason) from None
+    fleet_options = fleet_planner_options(args)
     env = build_environment(args)
     vehicle, sensor, config, stop = value_types(args)
     start_numba()  # numba's set-up without SciPy's linear algebra (cli/startup.py)
@@ -588,11 +649,7 @@ def build_fleet(args: argparse.Namespace):
             [VehicleSpec(s.vehicle, s.sensor, s.start_ne) for s in specs],
             config,
             stop,
-            deconfliction=deconfliction,
-            strategy=fleet_options.strategy,
-            goal_radius_m=fleet_options.goal_radius_m,
-            goal_rule=fleet_options.goal_rule,
-            lane_windows=fleet_options.lane_windows,
+            **fleet_options,
         )
     except InvalidInputError as exc:
         if exc.field == "deconfliction.policy":  # not available with this --strategy
