@@ -97,6 +97,20 @@ def chaotic_specs(preset: str) -> list[tuple[str, Spec]]:
     ]
 
 
+def preset_specs(preset: str) -> list[tuple[str, Spec]]:
+    """The rows of one preset: (planner, spec), the chaotic ones on the 50 m presets only."""
+    area = int(preset.split("m")[0])
+    cap = WALK_CAP_S[area]
+    items = [
+        ("boustrophedon sweep", Spec(f"{preset}-bou", preset, 1.0, {}, 1e7, "boustrophedon")),
+        ("random walk (turn every 2 s)", Spec(f"{preset}-rw", preset, 1.0, {}, cap, "random")),
+        ("Levy walk (mu = 2)", Spec(f"{preset}-levy", preset, 1.0, {}, cap, "levy")),
+    ]
+    if area == 50:
+        items += chaotic_specs(preset)
+    return items
+
+
 def run(args: argparse.Namespace) -> int:
     from uavchaos.planning.baselines import lower_bound_s
     from uavchaos.planning.environment import get_preset
@@ -104,18 +118,7 @@ def run(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     presets = PRESETS if args.presets == "all" else args.presets.split(",")
-    groups: dict[str, list[tuple[str, Spec]]] = {}
-    for preset in presets:
-        area = int(preset.split("m")[0])
-        cap = WALK_CAP_S[area]
-        items = [
-            ("boustrophedon sweep", Spec(f"{preset}-bou", preset, 1.0, {}, 1e7, "boustrophedon")),
-            ("random walk (turn every 2 s)", Spec(f"{preset}-rw", preset, 1.0, {}, cap, "random")),
-            ("Levy walk (mu = 2)", Spec(f"{preset}-levy", preset, 1.0, {}, cap, "levy")),
-        ]
-        if area == 50:
-            items += chaotic_specs(preset)
-        groups[preset] = items
+    groups = {preset: preset_specs(preset) for preset in presets}
     small = [s for p, it in groups.items() if p.startswith("50m") for _, s in it]
     large = [s for p, it in groups.items() if not p.startswith("50m") for _, s in it]
     # the sweep is deterministic: one run is enough (its seed runs are identical)
