@@ -60,6 +60,21 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default="chase,thesis",
         help="hand-set configurations tried first (chase, thesis, rays; '' for none)",
     )
+    p.add_argument(
+        "--techniques",
+        default="all",
+        help="techniques the studies may switch on (comma list, as `uavchaos tune`; default "
+        "all): a narrower space, e.g. orientation,rays,scaling",
+    )
+    p.add_argument(
+        "--reuse-held",
+        default="",
+        metavar="CACHE[,CACHE]",
+        help="take the hand-set rows' held-out flights (thesis, chase, rays: the same "
+        "configurations on the same seeds) from earlier sections' caches instead of flying "
+        "them again; the first held-out seed of each is flown again and must give the same "
+        "time, else the row is flown in full",
+    )
     p.add_argument("--section", default="tuning", help="section of docs/results/tuning.md")
     p.add_argument("--skip-throughput", action="store_true")
     p.add_argument(
@@ -161,13 +176,56 @@ def rays_config() -> dict[str, Any]:
 HAND_SET = {"chase": "best hand-set chase", "rays": "rays (defaults)"}
 
 
-def warm_configs(preset: str, names: str) -> list[dict[str, Any]]:
+def warm_configs(
+    preset: str, names: str, techniques: tuple[str, ...] | None = None
+) -> list[dict[str, Any]]:
+    """The ``--warm`` configurations; with ``techniques`` (the space's), each must use
+    only those (a warm start is a point of the space)."""
+    from uavchaos.errors import InvalidInputError
+
     make = {"chase": chase_config, "rays": rays_config, "thesis": lambda: thesis_config(preset)}
     out = []
     for name in (n.strip() for n in names.split(",") if n.strip()):
         if name not in make:
-            raise ValueError(f"--warm: unknown {name!r}; known: {', '.join(make)}")
-        out.append(make[name]())
+            raise InvalidInputError("--warm", f"unknown {name!r}; known: {', '.join(make)}")
+        cfg = make[name]()
+        outside = [t for t in cfg["techniques"] if techniques is not None and t not in techniques]
+        if outside:
+            raise InvalidInputError(
+                "--warm", f"{name} uses {', '.join(outside)}, which --techniques does not allow"
+            )
+        out.append(cfg)
+    return out
+
+
+def bench_space(args: argparse.Namespace) -> Any:
+    """The studies' search space: every technique, or those ``--techniques`` names."""
+    from uavchaos.planning.techniques import option_models
+    from uavchaos.tuning.space import SearchSpace, parse_names
+
+    return SearchSpace(techniques=parse_names(args.techniques, option_models(), "--techniques"))
+
+
+#: the hand-set rows of a table line, which ``--reuse-held`` may take from a cache
+HAND_ROWS = ("thesis", "chase", "rays")
+
+
+def reused_rows(paths: str, preset: str, n_seeds: int) -> dict[str, dict[str, Any]]:
+    """``preset``'s hand-set rows from the earlier caches ``paths`` (comma list; the first
+    holding a row on as many held-out seeds wins), each marked with its cache."""
+    from uavchaos.errors import InvalidInputError
+
+    out: dict[str, dict[str, Any]] = {}
+    for path in (p.strip() for p in paths.split(",") if p.strip()):
+        try:
+            data = json.loads(Path(path).read_text())
+        except (OSError, ValueError) as exc:
+            raise InvalidInputError("--reuse-held", f"cannot read {path}: {exc}") from None
+        held = data.get(preset, {}).get("held", {})
+        for name in HAND_ROWS:
+            row = held.get(name)
+            if name not in out and row is not None and len(row["times"]) == n_seeds:
+                out[name] = {**row, "reused_from": path}
     return out
 
 
@@ -186,19 +244,46 @@ def problem_for(preset: str, objectives: tuple[str, ...] = ("time",)) -> Any:
     return Problem(env, v, s, 0.9, default_cap_s(env, vehicle, sensor), objectives)
 
 
-def held_out(pool: Any, preset: str, configs: dict[str, dict[str, Any]], seeds: list[int]):
-    """Each configuration on the held-out seeds: times (None: not reached), scores."""
+def _same(a: float | None, b: float | None) -> bool:
+    """Equal, or both NaN (a score a short flight has none of)."""
+    nan = isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b)
+    return a == b or nan
+
+
+def held_out(
+    pool: Any,
+    preset: str,
+    configs: dict[str, dict[str, Any]],
+    seeds: list[int],
+    reused: dict[str, dict[str, Any]] | None = None,
+):
+    """Each configuration on the held-out seeds: times (None: not reached), scores.
+
+    A row in ``reused`` (the same configuration on the same seeds, from an earlier
+    cache) is not flown again but checked: its first seed is flown, and the row is kept
+    (marked ``check``) when that flight's time and score are the cached ones, else the
+    row is flown in full (marked ``reflown``)."""
     from uavchaos.tuning.objective import run_seed
 
+    reused = {k: v for k, v in (reused or {}).items() if k in configs}
     prob = problem_for(preset, ("time", "observers"))
     futs = {
         (name, s): pool.executor.submit(run_seed, (prob, cfg, s))
         for name, cfg in configs.items()
-        for s in seeds
+        for s in (seeds[:1] if name in reused else seeds)
     }
     out: dict[str, dict[str, Any]] = {}
     for name in configs:
-        rs = [futs[(name, s)].result() for s in seeds]
+        if name in reused:
+            first = futs[(name, seeds[0])].result()
+            row = reused[name]
+            if _same(first.t_target_s, row["times"][0]) and _same(first.score, row["scores"][0]):
+                out[name] = {**row, "check": f"seed {seeds[0]} flown again: same time and score"}
+                continue
+            rest = {s: pool.executor.submit(run_seed, (prob, configs[name], s)) for s in seeds[1:]}
+            rs = [first, *(rest[s].result() for s in seeds[1:])]
+        else:
+            rs = [futs[(name, s)].result() for s in seeds]
         out[name] = {
             "times": [r.t_target_s for r in rs],
             "scores": [r.score for r in rs],
@@ -206,6 +291,10 @@ def held_out(pool: Any, preset: str, configs: dict[str, dict[str, Any]], seeds: 
             "errors": [r.error for r in rs if r.error],
             "cap_s": prob.max_time_s,
         }
+        if name in reused:
+            out[name]["reflown"] = (
+                f"seed {seeds[0]} gave another time than {reused[name]['reused_from']}"
+            )
     return out
 
 
@@ -293,7 +382,6 @@ def load_learned(path: str) -> dict[str, Any]:
 def tune_preset(pool: Any, preset: str, args: argparse.Namespace) -> dict[str, Any]:
     from uavchaos.cli.tune import make_profile
     from uavchaos.tuning.profile import save_profile
-    from uavchaos.tuning.space import SearchSpace
     from uavchaos.tuning.study import TuneSettings, trial_config, tune
 
     problem = problem_for(preset)
@@ -303,27 +391,25 @@ def tune_preset(pool: Any, preset: str, args: argparse.Namespace) -> dict[str, A
         batch=args.batch,
         sampler_seed=args.sampler_seed,
         study_name=f"bench-{preset}",
-        warm_start=tuple(warm_configs(preset, args.warm)),
+        warm_start=tuple(warm_configs(preset, args.warm, bench_space(args).techniques)),
     )
     t0 = time.perf_counter()
-    res = tune(problem, SearchSpace(), settings, pool, progress=True)
+    res = tune(problem, bench_space(args), settings, pool, progress=True)
     wall = time.perf_counter() - t0
     profile = make_profile(f"tuned-{preset}", res, problem, settings, preset)
     where = PROFILES_DIR if args.section == "tuning" else PROFILES_DIR / args.section
     save_profile(profile, where / f"{preset}.json")
     tuned = trial_config(res.best)
     complete, failed = res.counts
-    held = held_out(
-        pool,
-        preset,
-        {
-            "thesis": thesis_config(preset),
-            "chase": chase_config(),
-            "rays": rays_config(),
-            "tuned": tuned,
-        },
-        list(range(101, 101 + args.held_out)),
-    )
+    configs = {
+        "thesis": thesis_config(preset),
+        "chase": chase_config(),
+        "rays": rays_config(),
+        "tuned": tuned,
+    }
+    seeds = list(range(101, 101 + args.held_out))
+    reused = reused_rows(args.reuse_held, preset, len(seeds)) if args.reuse_held else {}
+    held = held_out(pool, preset, configs, seeds, reused)
     return {
         "preset": preset,
         "sensing_m": SENSING_M[int(preset[:-6])],
@@ -888,6 +974,33 @@ def _by_row(cells: list[str], presets: int) -> str:
     )
 
 
+def _reuse_note(results: dict[str, Any]) -> str:
+    """What ``--reuse-held`` took from earlier caches, and how it was checked."""
+    kept: dict[str, list[str]] = {}
+    reflown: list[str] = []
+    for preset in PRESETS:
+        for name, row in results.get(preset, {}).get("held", {}).items():
+            if "check" in row:
+                kept.setdefault(row["reused_from"], []).append(f"{preset} {name}")
+            elif "reflown" in row:
+                reflown.append(f"{preset} {name}")
+    if not kept and not reflown:
+        return ""
+    n = len(results.keys() - {"_measured"})
+    text = "".join(
+        f" Held-out rows not flown again, taken from `{path}` (the same configurations on "
+        f"the same seeds): {_by_row(cells, n)}; each checked by flying its first held-out "
+        "seed again, which gave the cached time and score."
+        for path, cells in kept.items()
+    )
+    if reflown:
+        text += (
+            " Flown again in full because the check's seed gave another time (the planner "
+            "changed since that cache): " + ", ".join(reflown) + "."
+        )
+    return text
+
+
 def report(
     results: dict[str, dict[str, Any]],
     args: argparse.Namespace,
@@ -943,13 +1056,17 @@ def report(
         )
     n = len(rows)
     held = f"101..{100 + args.held_out}"
+    reuse = _reuse_note(results)
     cmd = (
         f"uavchaos bench tuning --trials {args.trials} --seeds {args.seeds} "
         f"--held-out {args.held_out} --batch {args.batch} --sampler-seed {args.sampler_seed} "
         f"--workers {args.workers}"
         + (f" --warm {args.warm}" if args.warm != "chase,thesis" else "")
+        + (f" --techniques {args.techniques}" if args.techniques != "all" else "")
         + (f" --presets {args.presets}" if args.presets != "all" else "")
         + (f" --section {args.section} --cache {args.cache}" if args.section != "tuning" else "")
+        + (f" --reuse-held {args.reuse_held}" if args.reuse_held else "")
+        + (" --skip-throughput" if args.skip_throughput and args.section != "tuning" else "")
     )
     return "\n\n".join(
         [
@@ -966,8 +1083,8 @@ def report(
             "docs/unpredictability.md) median 30 s error over the stay error, trained on "
             f"the same configuration flown to 90 % with seeds {LEARNED_TRAIN_SEEDS[0]}.."
             f"{LEARNED_TRAIN_SEEDS[-1]} and scored on the held-out flights {held} (the "
-            "same plans as the times: checked, seed by seed); these studies ran before it "
-            "landed, so it scores their rows afterwards (`uavchaos bench tuning "
+            "same plans as the times: checked, seed by seed), scored after the study "
+            "(`uavchaos bench tuning "
             "--learned-only`, nothing re-tuned; `-`: not scored yet, named below the "
             "table). "
             "`tuned vs chase`: 1 - tuned median / chase median; `tuned vs best "
@@ -1012,7 +1129,8 @@ def report(
                 "since the study; marked): " + ", ".join(differ) + "."
                 if differ
                 else ""
-            ),
+            )
+            + reuse,
             "### Tuned parameters",
             "`tuning value`: the tuned trial's median over the tuning seeds; `warm`: the "
             "warm-start configurations' values on the same seeds (the first trials).",
@@ -1040,6 +1158,10 @@ def run(args: argparse.Namespace) -> int:
     from uavchaos.tuning.executor import open_executor
 
     presets = PRESETS if args.presets == "all" else [p.strip() for p in args.presets.split(",")]
+    # bad --techniques / --warm / --reuse-held: one line, exit 2, before any plan
+    warm_configs(presets[0], args.warm, bench_space(args).techniques)
+    if args.reuse_held:
+        reused_rows(args.reuse_held, presets[0], args.held_out)
     cache_path = Path(args.cache) if args.cache else None
     results: dict[str, dict[str, Any]] = {}
     if cache_path is not None and cache_path.exists():

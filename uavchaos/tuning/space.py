@@ -51,7 +51,9 @@ EXTRA_WINDOWS: dict[str, tuple[float, float, bool] | None] = {
     "frontier_min_cells": (1, 16, True),
     "frontier_window_m": (4.0, 40.0, True),
     "ray_chain": (10, 2000, True),
-    "ray_candidates": (8, 128, True),
+    # 8..512 (was 8..128): more headings per leg keep paying past 128 (docs/tuning.md,
+    # "The search space ...": measured on the tuning seeds)
+    "ray_candidates": (8, 512, True),
     "ray_pick": (1, 8, False),
     "scaling_f_per_m": (0.25, 4.0, True),
 }
