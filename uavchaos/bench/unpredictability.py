@@ -13,6 +13,14 @@ pentagon with two obstacles):
 - the single-flight observers (constant velocity, circle, pattern) at 30 s, for
   comparison.
 
+Then every planner row of docs/results/baselines.md and thesis.md, on its own preset with
+its own options: the 50 m rows as above (whole flights, 1 m sensor), and the 100 m and
+200 m rows with the sensor and time cap their report flies (:func:`large_specs`). Their
+flights are long (25,000-200,000 s), so the intruder trains on and is scored on the
+first ``--flight-cap-s`` seconds of each flight (:data:`FLIGHT_CAP_S`), and time to 90 %
+comes from the whole test flights, planned to the report's cap (planning is cheap; the
+intruder's features and its k-NN queries are what grow with the flight).
+
 The plot draws time (x bound) against the 30 s error / stay: the frontier between speed
 and unpredictability. Goal (issue): a hybrid with a median time to 90 % <= 1.35 x the
 sweep bound on every 50 m preset and error / stay >= 0.8 at 30 s.
@@ -41,6 +49,12 @@ TEST_SEEDS = tuple(range(1, 11))  # ten held-out seeds per row
 CAP_S = 12_000.0
 GOAL_BOUND_X = 1.35
 GOAL_RATIO = 0.8
+PRESETS_LARGE = tuple(f"{a}m-{o}obs" for a in (100, 200) for o in (0, 1, 4, 5))
+#: the observed flight on the 100 / 200 m presets (s): the intruder trains on and scores
+#: the first FLIGHT_CAP_S of each flight (the cost measured: docs/unpredictability.md)
+FLIGHT_CAP_S = 6_000.0
+#: the shortest observed flight accepted: the 60 s horizon after the 30 s lag, many times
+MIN_FLIGHT_CAP_S = 600.0
 
 
 def environment(name: str) -> Any:
@@ -164,12 +178,89 @@ def cross_jobs(areas: Sequence[str]) -> list[tuple[str, str, str]]:
     return out
 
 
-def _planner(env: Any, spec: dict[str, Any], seed: int, stop: Any) -> Any:
+@dataclass(frozen=True)
+class LargeSpec:
+    """One planner row of baselines.md / thesis.md on a 100 m or 200 m preset."""
+
+    report: str
+    row: str  # its name in the table (and the planner name of its job)
+    preset: str
+    sensing_m: float
+    cfg: dict[str, Any]  # planner options; {"baseline": kind} for a baseline
+    cap_s: float  # the report's simulated-time cap (the t90 flights)
+
+
+def large_specs() -> list[LargeSpec]:
+    """Every planner row of docs/results/baselines.md and thesis.md on the 100 m and
+    200 m presets (100 m first), each with the sensor, options and time cap its bench
+    runs: ``bench.baselines.preset_specs`` and ``bench.thesis``'s Table 3 specs."""
+    from uavchaos.bench import baselines as bl
+    from uavchaos.bench import thesis as th
+
+    base = planner_specs()
+    out: list[LargeSpec] = []
+    for preset in PRESETS_LARGE:
+        for label, spec in bl.preset_specs(preset):
+            if spec.baseline:
+                name = next(n for n, c in base.items() if c.get("baseline") == spec.baseline)
+                cfg: dict[str, Any] = {"baseline": spec.baseline}
+            else:
+                name, cfg = label, dict(spec.cfg)
+            out.append(LargeSpec("baselines.md", name, preset, spec.sensing_m, cfg, spec.cap_s))
+    for i, row in enumerate(th.read_table3()):
+        if row["area_m"] == "50":
+            continue
+        spec = th.row_spec(i, row)
+        label = f"Table 3: {row['system']} {row['techniques']}, index {row['initial_index']}"
+        label += f", f={row['f']}" if row["f"] else ""
+        label += f", c={row['c']}" if row["c"] else ""
+        label += f", sensing {row['sensing_range_m']} m"
+        out.append(LargeSpec("thesis.md", label, spec.preset, spec.sensing_m, dict(spec.cfg),
+                             spec.cap_s))  # fmt: skip
+    out.sort(key=lambda r: int(r.preset.split("m")[0]))  # stable: 100 m first
+    return out
+
+
+def _same_large(a: LargeSpec, b: LargeSpec) -> bool:
+    """The same flights: planner options, sensor and time cap."""
+    return a.sensing_m == b.sensing_m and a.cap_s == b.cap_s and _same(a.cfg, b.cfg)
+
+
+def large_planners() -> dict[tuple[str, float, float], LargeSpec]:
+    """One entry per distinct configuration of :func:`large_specs`, keyed by the name of
+    the first row that flies it, its sensor and its cap (a walk's cap differs by area)."""
+    out: dict[tuple[str, float, float], LargeSpec] = {}
+    for spec in large_specs():
+        if not any(_same_large(spec, o) for o in out.values()):
+            key = (spec.row, spec.sensing_m, spec.cap_s)
+            if key in out:
+                raise ValueError(f"two configurations named {key!r}")
+            out[key] = spec
+    return out
+
+
+def large_jobs(
+    presets: Sequence[str], train: tuple[int, ...], test: tuple[int, ...], observe_s: float
+) -> list[tuple[str, str, str, tuple[Any, ...]]]:
+    """(report, "preset|row", planner name, job) per :func:`large_specs` row on
+    ``presets``; a row of the same configuration as another shares its job."""
+    planners = large_planners()
+    out = []
+    for spec in large_specs():
+        if spec.preset not in presets:
+            continue
+        name = next(k[0] for k, o in planners.items() if _same_large(spec, o))
+        job = (spec.preset, name, train, test, spec.sensing_m, float(observe_s), spec.cap_s)
+        out.append((spec.report, f"{spec.preset}|{spec.row}", name, job))
+    return out
+
+
+def _planner(env: Any, spec: dict[str, Any], seed: int, stop: Any, sensing_m: float = 1.0) -> Any:
     from uavchaos.planning.baselines import make_baseline
     from uavchaos.planning.planner import PlannerConfig, make_planner
     from uavchaos.planning.types import Sensor, Vehicle
 
-    vehicle, sensor = Vehicle(speed_mps=1.0), Sensor(1.0)
+    vehicle, sensor = Vehicle(speed_mps=1.0), Sensor(sensing_m)
     spec = dict(spec)
     if "baseline" in spec:
         return make_baseline(spec["baseline"], env, vehicle, sensor, stop, seed)
@@ -186,10 +277,70 @@ class Row:
     score: dict[str, Any]  # IntruderScore.as_dict()
     observers_m: tuple[float, float, float]  # CV / circle / pattern, 30 s, median of tests
     wall_s: float
+    # the 100 / 200 m rows (class defaults: the rows cached before them)
+    observed_s: float | None = None  # the intruder saw the first observed_s of each flight
+    sensing_m: float = 1.0
+    cap_s: float = CAP_S  # t90 flights' cap
+    plan_s: float = math.nan  # wall time of the plans / of features + training + scoring
+    score_s: float = math.nan
 
 
-def run_one(job: tuple[str, str, tuple[int, ...], tuple[int, ...]]) -> Row:
+def _observed(planner: Any, observe_s: float, whole: bool) -> Any:
+    """The first ``observe_s`` of the planner's flight as a Track; with ``whole`` the plan
+    is run on to its stop (its times to target), else left there."""
+    from uavchaos.planning.intruder import Track
+
+    ts, ns, es = [], [], []
+    seen = False
+    for b in planner.blocks():
+        if not seen:
+            k = b.t_s <= observe_s
+            ts.append(b.t_s[k])
+            ns.append(b.north_m[k])
+            es.append(b.east_m[k])
+            seen = bool(b.t_s[-1] >= observe_s)
+        if seen and not whole:
+            break
+    return Track(np.concatenate(ts), np.concatenate(ns), np.concatenate(es))
+
+
+def run_large(job: tuple[Any, ...]) -> Row:
+    """One 100 / 200 m row: every seed's first ``observe_s`` s for the intruder and the
+    observers, the test seeds planned on to 90 % (or the report's cap) for t90."""
+    from uavchaos.planning.baselines import lower_bound_s
+    from uavchaos.planning.intruder import learned_intruder_score
+    from uavchaos.planning.types import Sensor, StopCondition, Vehicle
+    from uavchaos.planning.unpredictability import prediction_error
+
+    area, name, train, test, sensing_m, observe_s, cap_s = job
+    t0 = time.perf_counter()
+    env = environment(area)
+    spec = large_planners()[(name, sensing_m, cap_s)]
+    sensor = Sensor(sensing_m)
+    stop = StopCondition(0.9, max_time_s=cap_s)
+    tracks: dict[int, Any] = {}
+    t90: dict[int, float] = {}
+    for seed in (*train, *test):
+        p = _planner(env, spec.cfg, seed, stop, sensing_m)
+        tracks[seed] = _observed(p, observe_s, whole=seed in test)
+        if seed in test:
+            t90[seed] = p.times_to_target.get(0.9, math.inf)
+    t1 = time.perf_counter()
+    score = learned_intruder_score(lambda s: tracks[s], env, sensor, train, test)
+    obs = [prediction_error(tracks[s].t_s, tracks[s].north_m, tracks[s].east_m, analog=True)
+           for s in test]  # fmt: skip
+    med = tuple(float(np.median([getattr(o, k) for o in obs]))
+                for k in ("cv_m", "circle_m", "analog_m"))  # fmt: skip
+    bound = lower_bound_s(env, sensor, Vehicle(speed_mps=1.0), 0.9)
+    t2 = time.perf_counter()
+    return Row(area, name, [t90[s] for s in test], bound, score.as_dict(), med,  # type: ignore[arg-type]
+               t2 - t0, observe_s, sensing_m, cap_s, t1 - t0, t2 - t1)  # fmt: skip
+
+
+def run_one(job: tuple[Any, ...]) -> Row:
     """One (area, planner): plans of every seed, the intruder, the observers."""
+    if len(job) > 4:
+        return run_large(job)
     from uavchaos.planning.baselines import lower_bound_s
     from uavchaos.planning.intruder import Track, learned_intruder_score
     from uavchaos.planning.types import Sensor, StopCondition, Vehicle
@@ -230,11 +381,26 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="skip the rows of baselines.md / thesis.md that are none of the planners",
     )
+    p.add_argument(
+        "--large-presets",
+        default=",".join(PRESETS_LARGE),
+        help="the 100 / 200 m presets whose baselines.md / thesis.md rows are scored ('' none)",
+    )
+    p.add_argument(
+        "--flight-cap-s",
+        type=float,
+        default=FLIGHT_CAP_S,
+        help="on the 100 / 200 m presets the intruder trains on and scores the first "
+        f"FLIGHT_CAP_S s of each flight (>= {MIN_FLIGHT_CAP_S:,.0f}); t90 from whole flights",
+    )
     p.add_argument("--out", default=str(RESULTS_DIR / "unpredictability.md"))
 
 
-def _key(job: tuple[str, str, tuple[int, ...], tuple[int, ...]]) -> str:
-    return f"{job[0]}|{job[1]}|{job[2][0]}-{job[2][-1]}|{job[3][0]}-{job[3][-1]}"
+def _key(job: tuple[Any, ...]) -> str:
+    key = f"{job[0]}|{job[1]}|{job[2][0]}-{job[2][-1]}|{job[3][0]}-{job[3][-1]}"
+    if len(job) > 4:  # a 100 / 200 m row: its sensor, cap and observed flight
+        key += f"|sensor {job[4]:g} m|cap {job[6]:g} s|first {job[5]:g} s"
+    return key
 
 
 def _h(row: Row, horizon_s: float) -> dict[str, Any]:
@@ -258,7 +424,8 @@ def _fmt_t(vals: Sequence[float]) -> str:
 
 
 def report(rows: dict[str, Row], areas: Sequence[str], names: Sequence[str],
-           train: Sequence[int], test: Sequence[int], elapsed_s: float) -> str:  # fmt: skip
+           train: Sequence[int], test: Sequence[int], elapsed_s: float,
+           more_cmd: str = "") -> str:  # fmt: skip
     header = ["area", "planner", "t90 (s) median [IQR]", "x sweep bound",
               "learned 10 / 30 / 60 s error (m)", "stay 30 s (m)", "30 s error / stay",
               "10 / 60 s error / stay", "stronger learner (30 s)",
@@ -313,7 +480,7 @@ def report(rows: dict[str, Row], areas: Sequence[str], names: Sequence[str],
         lines.append("\nThe `unpredictability` levels (`uavchaos.planning.levels`) are rows of "
                      "this table, option for option: " + "; ".join(levels) + ".")  # fmt: skip
     cmd = (f"uavchaos bench unpredictability --areas {','.join(areas)} --train-seeds "
-           f"{len(train)} --test-seeds {len(test)}")  # fmt: skip
+           f"{len(train)} --test-seeds {len(test)}{more_cmd}")  # fmt: skip
     verdict = (
         f"**Goal** (a hybrid with median time to 90 % <= {GOAL_BOUND_X} x the sweep bound on "
         f"every 50 m preset and learned-intruder 30 s error / stay >= {GOAL_RATIO}): "
@@ -343,8 +510,10 @@ def report(rows: dict[str, Row], areas: Sequence[str], names: Sequence[str],
     )
 
 
-def cross_report(rows: dict[str, Row], cross: Sequence[tuple[str, str, str]]) -> str:
-    """The learned intruder on every planner row of baselines.md and thesis.md (50 m)."""
+def cross_report(rows: dict[str, Row], cross: Sequence[tuple[str, str, str]],
+                 large: bool = False) -> str:  # fmt: skip
+    """The learned intruder on every planner row of baselines.md and thesis.md (50 m);
+    ``large``: the 100 / 200 m table follows (:func:`large_report`)."""
     header = ["report", "row", "preset", "same configuration as", "t90 (s) median [IQR]",
               "x sweep bound", "learned 30 s error (m)", "stay 30 s (m)",
               "learned 30 s error / stay", "10 / 60 s error / stay",
@@ -375,13 +544,121 @@ def cross_report(rows: dict[str, Row], cross: Sequence[tuple[str, str, str]]) ->
         f"{CAP_S:,.0f} s (theirs: 60,000 s; Lorenz 300,000 s): a row not reaching 90 % "
         "here is still scored on its capped flights. An error / stay near 1 with a small "
         "stay error (the Lorenz rows: the robot circles within a few metres) says the robot "
-        "hardly leaves where it is in 30 s, not that it is hard to find. The 100 m and "
-        "200 m rows of those "
-        "reports are not scored: eleven training flights of 25,000-100,000 s each per row "
-        "are beyond this bench.\n\n" + md_table(header, body) + "\n"
-    )
+        "hardly leaves where it is in 30 s, not that it is hard to find. "
+        + ("The 100 m and 200 m rows of those reports follow in the next table, each with "
+           "its report's sensor (1 m, and 4 m on some 200 m rows of Table 3), the first "
+           "part of each flight observed."
+           if large else
+           "The 100 m and 200 m rows of those reports are not scored here.")
+        + "\n\n" + md_table(header, body) + "\n"
+    )  # fmt: skip
     if missing:
         text += "\nNot computed yet: " + "; ".join(missing) + ".\n"
+    return text
+
+
+def _group(report_name: str, row: str) -> str:
+    """The row's planner across sizes: a baseline by name, a Table 3 row by system,
+    techniques and sensor (its index, c and f vary with the preset)."""
+    if not row.startswith("Table 3: "):
+        return f"{report_name} {row}"
+    head = row.removeprefix("Table 3: ").split(",")[0]
+    sens = next((p.strip() for p in row.split(",") if p.strip().startswith("sensing")),
+                "sensing 1 m")  # fmt: skip
+    return f"Table 3: {head}, {sens}"
+
+
+def large_report(
+    rows: dict[str, Row],
+    large: Sequence[tuple[str, str, str, tuple[Any, ...]]],
+    cross: Sequence[tuple[str, str, str]],
+    observe_s: float,
+) -> str:
+    """The learned intruder on the 100 m and 200 m planner rows of baselines.md and
+    thesis.md, and every row's 30 s error / stay by area."""
+    header = ["report", "row", "preset", "sensor (m)", "same configuration as",
+              "t90 (s) median [IQR]", "x sweep bound", "observed / t90",
+              "learned 30 s error (m)", "stay 30 s (m)", "learned 30 s error / stay",
+              "10 / 60 s error / stay", "single-flight pattern 30 s (m)"]  # fmt: skip
+    body, missing = [], []
+    by_area: dict[str, dict[int, list[float]]] = {}
+    for report_name, key, name in cross:  # the 50 m rows, for the by-area table
+        r = rows.get(f"{key.split('|', 1)[0]}|{name}")
+        if r is not None:
+            grp = _group(report_name, key.split("|", 1)[1])
+            by_area.setdefault(grp, {}).setdefault(50, []).append(_ratio(r, 30.0))
+    walls = []
+    for report_name, key, name, job in large:
+        preset, row = key.split("|", 1)
+        r = rows.get(_key(job))
+        if r is None:
+            missing.append(f"{report_name} {row} ({preset})")
+            continue
+        walls.append(r.wall_s)
+        med = float(np.median(r.t90_s))
+        x = med / r.bound_s
+        share = f"{observe_s / med:.2f}" if math.isfinite(med) else "< " + (
+            f"{observe_s / r.cap_s:.2f}")  # fmt: skip
+        body.append([
+            report_name, row, preset, f"{r.sensing_m:g}", name if name != row else "-",
+            _fmt_t(r.t90_s), f"{x:.2f}" if math.isfinite(x) else "-", share,
+            f"{_h(r, 30.0)['error_m']:.1f}", f"{_h(r, 30.0)['stay_m']:.1f}",
+            f"**{_ratio(r, 30.0):.2f}**", f"{_ratio(r, 10.0):.2f} / {_ratio(r, 60.0):.2f}",
+            f"{r.observers_m[2]:.1f}",
+        ])  # fmt: skip
+        area = int(preset.split("m")[0])
+        by_area.setdefault(_group(report_name, row), {}).setdefault(area, []).append(
+            _ratio(r, 30.0)
+        )
+    sizes = (50, 100, 200)
+    summary = []
+    for grp, per in by_area.items():
+        if not any(a in per for a in sizes[1:]):
+            continue
+
+        def cell(a: int, per: dict[int, list[float]] = per) -> str:
+            v = per.get(a)
+            if not v:
+                return "-"
+            lo, hi = min(v), max(v)
+            txt = f"{lo:.2f}" if lo == hi else f"{lo:.2f}-{hi:.2f}"
+            return f"{txt} ({len(v)})"
+
+        summary.append([grp, *(cell(a) for a in sizes)])
+    cost = (f" A row took {min(walls):.0f}-{max(walls):.0f} s here (median "
+            f"{float(np.median(walls)):.0f} s; niced, one worker)." if walls else "")  # fmt: skip
+    text = (
+        "## The learned intruder on the 100 m and 200 m rows of baselines.md and thesis.md\n\n"
+        "Each planner row of [baselines.md](baselines.md) and [thesis.md](thesis.md) on the "
+        "100 m and 200 m presets, with the sensor (*sensor*: 1 m, 4 m on the Table 3 rows "
+        "of 4 m), options and time cap its report runs (`bench.baselines.preset_specs`, "
+        "`bench.thesis.row_spec`: Table 3 uses hit threshold 100 beyond 50 m), the robot "
+        "at 1 m/s. Same training (11..21) and held-out test seeds (1..10) as above. "
+        f"**The intruder trains on, and is scored on, the first {observe_s:,.0f} s of each "
+        f"flight** (`--flight-cap-s {observe_s:g}`): these flights take 6,000-200,000 s, "
+        "and the intruder's features and k-NN queries grow with the flight "
+        '(docs/unpredictability.md, "The 100 m and 200 m rows"). So these scores are of '
+        "the first part of a flight, while much of the area is still uncovered; the 50 m "
+        "rows above are of whole flights. *t90*: the ten test flights planned on to 90 % "
+        "within the report's cap (baselines.md: the same seeds, so the same medians; "
+        "thesis.md: 20 seeds, so its medians differ a little). *observed / t90*: "
+        f"{observe_s:,.0f} s over the median t90 (how much of a flight the intruder saw; "
+        "< x: not reached within the cap). *x sweep bound*: with the row's sensor."
+        + cost
+        + "\n\n"
+        + md_table(header, body)
+        + "\n"
+    )
+    if missing:
+        text += "\nNot scored (did not fit in the run's time): " + "; ".join(missing) + ".\n"
+    text += (
+        "\n### Learned 30 s error / stay by area\n\n"
+        "Per planner, the range over the presets (their count in brackets) of the learned "
+        f"intruder's 30 s error / stay: 50 m, whole flights; 100 m and 200 m, the first "
+        f"{observe_s:,.0f} s. A Table 3 planner is its system and techniques (index, c "
+        "and f vary with the preset as in the thesis; beyond 50 m its hit threshold is "
+        "100).\n\n" + md_table(["planner", "50 m", "100 m", "200 m"], summary) + "\n"
+    )
     return text
 
 
@@ -433,6 +710,15 @@ def run(args: argparse.Namespace) -> int:
             raise CLIError(f"unknown area {a!r}: {exc}") from None
     if args.train_seeds < 2 or args.test_seeds < 1:
         raise CLIError("need --train-seeds >= 2 and --test-seeds >= 1")
+    large_presets = [a for a in args.large_presets.split(",") if a]
+    for a in large_presets:
+        if a not in PRESETS_LARGE:
+            raise CLIError(f"--large-presets: unknown preset {a!r}; one of "
+                           f"{', '.join(PRESETS_LARGE)}")  # fmt: skip
+    cap = args.flight_cap_s
+    if not (math.isfinite(cap) and cap >= MIN_FLIGHT_CAP_S):
+        raise CLIError(f"--flight-cap-s must be a number of seconds >= {MIN_FLIGHT_CAP_S:g}, "
+                       f"got {cap:g}")  # fmt: skip
     train = tuple(range(11, 11 + args.train_seeds))
     test = tuple(range(1, 1 + args.test_seeds))
     if set(train) & set(test):
@@ -443,6 +729,10 @@ def run(args: argparse.Namespace) -> int:
         job = (key.split("|", 1)[0], n, train, test)
         if job not in jobs:
             jobs.append(job)
+    large = [] if args.no_cross else large_jobs(large_presets, train, test, cap)
+    for *_, job in large:  # 100 m first, then 200 m
+        if job not in jobs:
+            jobs.append(job)
     cache = Path(args.cache) if args.cache else None
 
     def progress(job: tuple[Any, ...], row: Row) -> str:
@@ -451,13 +741,18 @@ def run(args: argparse.Namespace) -> int:
 
     done = run_cached(jobs, run_one, _key, args.workers, cache, run=not args.no_run,
                       announce="unpredictability bench", progress=progress)  # fmt: skip
-    rows = {f"{j[0]}|{j[1]}": done[_key(j)] for j in jobs if _key(j) in done}
-    md = report(rows, areas, names, train, test, time.perf_counter() - t0)
+    rows = {f"{j[0]}|{j[1]}": done[_key(j)] for j in jobs if _key(j) in done and len(j) == 4}
+    rows.update({_key(j): done[_key(j)] for j in jobs if _key(j) in done and len(j) > 4})
+    more = (f" --large-presets {','.join(large_presets)} --flight-cap-s {cap:g}"
+            if large else "")  # fmt: skip
+    md = report(rows, areas, names, train, test, time.perf_counter() - t0, more)
     fig = RESULTS_DIR / "figures" / "unpredictability_frontier.png"
     figure(rows, areas, names, fig)
     md += "\n![speed against learnability](figures/unpredictability_frontier.png)\n"
     if cross:
-        md += "\n" + cross_report(rows, cross)
+        md += "\n" + cross_report(rows, cross, large=bool(large))
+    if large:
+        md += "\n" + large_report(rows, large, cross, cap)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(md)
