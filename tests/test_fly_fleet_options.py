@@ -198,3 +198,54 @@ def test_cli_flies_the_shared_strategy_on_the_mock() -> None:
         assert 1.0 < v["plan_t_s"] <= 3.05 and v["fence_events"] == []
         assert v["start_ne"] == pytest.approx(list(HOMES[k]), abs=0.05)
         assert r["received"].get(5 + k, 0) > 20  # its setpoints reached its mock
+
+
+# ------------------------------------------------ landing in layer order, shared region
+def test_landing_blocker_names_the_nearest_vehicle_below_within_the_separation() -> None:
+    from uavchaos.mavlink.fleet import landing_blocker
+
+    below = [(0, (10.0, 10.0)), (2, (13.0, 10.0))]
+    assert landing_blocker((40.0, 40.0), below, 5.0) is None
+    assert landing_blocker((10.0, 10.0), [], 5.0) is None
+    assert landing_blocker((12.0, 10.0), below, 5.0) == (2, pytest.approx(1.0))
+    assert landing_blocker((10.0, 14.0), below, 5.0) == (0, pytest.approx(4.0))
+    assert landing_blocker((10.0, 15.0), below, 5.0) is None  # exactly the separation
+    j, d = landing_blocker(None, below, 5.0)  # position unknown: not landed
+    assert j == -1 and d != d
+
+
+def test_a_vehicle_above_a_landed_one_is_held_not_landed() -> None:
+    """With the shared strategy a vehicle's plan can end right above another vehicle's
+    landing spot: landing lowest layer first, the one 2.2 m from the vehicle below stays
+    in Hold with an error; the one far from both lands."""
+    from types import SimpleNamespace
+
+    from uavchaos.mavlink.fleet import FleetFlight, FleetReport, SeparationConfig
+
+    landed: list[int] = []
+
+    class FakeDrone:
+        def __init__(self, k: int, alt_m: float) -> None:
+            self.k = k
+            self.telemetry = SimpleNamespace(armed=True, relative_alt_m=alt_m, down_m=-alt_m)
+
+        async def land(self) -> None:
+            landed.append(self.k)
+            self.telemetry.armed = False
+
+        async def wait_until(self, pred, timeout_s):  # noqa: ANN001, ANN201
+            return pred()
+
+    # vehicle k's position and layer: 0 on top, far away; 2 is 2.2 m from 1, above it
+    where = [(40.0, 40.0, -14.0), (10.0, 10.0, -4.0), (12.0, 11.0, -9.0)]
+    ff = FleetFlight.__new__(FleetFlight)  # the landing step alone, no links
+    ff.drones = [FakeDrone(k, -p[2]) for k, p in enumerate(where)]
+    ff.flights = [SimpleNamespace(vehicle_position=lambda p=p: p) for p in where]
+    ff.report = FleetReport(errors=[None] * 3, landed=[False] * 3)
+    ff.separation = SeparationConfig(5.0, 5.0)
+    ff.land_timeout_s = 1.0
+    asyncio.run(ff._land_in_layer_order())
+    assert landed == [1, 0]  # lowest layer first; vehicle 2 held
+    assert ff.report.landed == [True, True, False]
+    err = ff.report.errors[2]
+    assert err is not None and "held at its layer" in err and "2.2 m from vehicle 1" in err

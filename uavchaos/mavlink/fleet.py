@@ -38,7 +38,10 @@ Pure link layer (asyncio, no I/O beyond the MAVLink connections): the CLI
 - **End**: the fleet owns it (each flight runs with ``end_action="none"``): every
   vehicle switches to its Hold mode when its plan ends; ``end="land"`` then lands them
   one at a time from the lowest layer up (each waits for the one before to disarm), so
-  a descending vehicle never passes through a layer still flown.
+  a descending vehicle never passes through a layer still flown; a vehicle standing
+  within ``separation_m`` of one lower in that order (:func:`landing_blocker`) is not
+  landed but left in Hold at its layer, with an error (the fleet's outcome is then not
+  ``completed``).
 """
 
 from __future__ import annotations
@@ -579,6 +582,26 @@ def _finite_or_none(v: float) -> float | None:
     return v if math.isfinite(v) else None
 
 
+def landing_blocker(
+    here_ne: tuple[float, float] | None,
+    below: Sequence[tuple[int, tuple[float, float]]],
+    separation_m: float,
+) -> tuple[int, float] | None:
+    """Whether a vehicle at ``here_ne`` (plan frame, None: position unknown) may land
+    below its layer: None if every vehicle of ``below`` (``(k, (north_m, east_m))``, the
+    vehicles lower in the landing order: landed, or held at their layer) stands at least
+    ``separation_m`` away horizontally, else the nearest closer one, ``(k, distance)``
+    (``(-1, nan)`` when ``here_ne`` is unknown and there is a vehicle below). A vehicle
+    landing where its plan ended can be right above another one with the shared
+    strategy (every vehicle flies the whole region), and near its border with Partition."""
+    if not below:
+        return None
+    if here_ne is None:
+        return (-1, math.nan)
+    k, d = min(((j, math.dist(here_ne, ne)) for j, ne in below), key=lambda jd: jd[1])
+    return (k, d) if d < separation_m else None
+
+
 class FleetFlight:
     """N :class:`OffboardFlight` at once plus the separation watch. ``await run()``."""
 
@@ -703,12 +726,36 @@ class FleetFlight:
             return 0.0
 
         order = sorted(range(len(self.drones)), key=altitude_m)
+        below: list[tuple[int, tuple[float, float]]] = []  # earlier in the order
         for k in order:  # lowest first: nobody descends through a layer still flown
             drone = self.drones[k]
             tel = drone.telemetry
+            pos = self.flights[k].vehicle_position()
+            here = None if pos is None else (float(pos[0]), float(pos[1]))
             if not tel.armed:
                 self.report.landed[k] = True
+                if here is not None:
+                    below.append((k, here))
                 continue
+            blocker = landing_blocker(here, below, self.separation.separation_m)
+            if blocker is not None:
+                # it would descend onto (or within the separation of) a vehicle below:
+                # it stays in Hold at its layer, for the operator
+                j, d = blocker
+                why = (
+                    "its position is unknown"
+                    if j < 0
+                    else f"{d:.1f} m from vehicle {j} below "
+                    f"(< separation {self.separation.separation_m:g} m)"
+                )
+                self.report.errors[k] = (
+                    self.report.errors[k] or f"land: not landed, held at its layer: {why}"
+                )
+                if here is not None:
+                    below.append((k, here))
+                continue
+            if here is not None:
+                below.append((k, here))
             try:
                 await drone.land()
                 self.report.landed[k] = await drone.wait_until(
