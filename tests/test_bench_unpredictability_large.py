@@ -159,3 +159,42 @@ def test_an_unknown_large_preset_exits_2(capsys, tmp_path):
             str(tmp_path / "u.md"), "--large-presets", "100m-0obs,50m-0obs"]  # fmt: skip
     assert main(argv) == 2
     assert "--large-presets: unknown preset '50m-0obs'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("presets", "seconds", "want"),
+    [
+        ("100m-0obs", "6000", "--cap-check-s"),  # the table's own cap
+        ("100m-0obs", "10", "--cap-check-s"),
+        ("100m-0obs", "forever", "--cap-check-s"),
+        ("50m-0obs", "whole", "--cap-check-presets: unknown preset"),
+    ],
+)
+def test_a_bad_cap_check_exits_2(presets, seconds, want, capsys, tmp_path):
+    argv = ["bench", "unpredictability", "--no-run", "--cache", "", "--out",
+            str(tmp_path / "u.md"), "--cap-check-presets", presets,
+            "--cap-check-s", seconds]  # fmt: skip
+    assert main(argv) == 2
+    assert want in capsys.readouterr().err
+    argv[argv.index("--cap-check-presets") + 1 :] = ["200m-0obs", "--large-presets", "100m-0obs"]
+    assert main(argv) == 2
+    assert "must be among --large-presets" in capsys.readouterr().err
+
+
+def test_the_cap_check_compares_the_same_rows_on_two_observed_lengths():
+    large = U.large_jobs(["100m-0obs"], U.TRAIN_SEEDS, U.TEST_SEEDS, 6000.0)
+    check = U.large_jobs(["100m-0obs"], U.TRAIN_SEEDS, U.TEST_SEEDS, math.inf)
+    assert U._key(check[0][3]).endswith("|whole flight")
+    assert {U._key(j) for *_, j in large}.isdisjoint({U._key(j) for *_, j in check})
+    rows = {
+        U._key(large[0][3]): _row("100m-0obs", 0.25, observed_s=6000.0),
+        U._key(check[0][3]): _row("100m-0obs", 0.5, observed_s=math.inf),
+    }
+    text = U.cap_check_report(rows, large, check, 6000.0, math.inf)
+    assert (
+        "| baselines.md | boustrophedon sweep | 100m-0obs | 25,000 | 0.25 | 0.50 | +0.25 |" in text
+    )
+    assert "moves by +0.25 to +0.25" in text
+    assert (
+        "Not scored (did not fit in the run's time): baselines.md random walk (100m-0obs)" in text
+    )

@@ -393,13 +393,26 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="on the 100 / 200 m presets the intruder trains on and scores the first "
         f"FLIGHT_CAP_S s of each flight (>= {MIN_FLIGHT_CAP_S:,.0f}); t90 from whole flights",
     )
+    p.add_argument(
+        "--cap-check-presets",
+        default="",
+        help="100 / 200 m presets whose rows are also scored on --cap-check-s (what the "
+        "flight cap changes); '' none",
+    )
+    p.add_argument(
+        "--cap-check-s",
+        default="whole",
+        help="the other observed flight of --cap-check-presets: seconds, or 'whole' (to 90 %% "
+        "or the report's cap)",
+    )
     p.add_argument("--out", default=str(RESULTS_DIR / "unpredictability.md"))
 
 
 def _key(job: tuple[Any, ...]) -> str:
     key = f"{job[0]}|{job[1]}|{job[2][0]}-{job[2][-1]}|{job[3][0]}-{job[3][-1]}"
     if len(job) > 4:  # a 100 / 200 m row: its sensor, cap and observed flight
-        key += f"|sensor {job[4]:g} m|cap {job[6]:g} s|first {job[5]:g} s"
+        seen = "whole flight" if math.isinf(job[5]) else f"first {job[5]:g} s"
+        key += f"|sensor {job[4]:g} m|cap {job[6]:g} s|{seen}"
     return key
 
 
@@ -662,6 +675,57 @@ def large_report(
     return text
 
 
+def _seen(observe_s: float) -> str:
+    return "whole flights" if math.isinf(observe_s) else f"the first {observe_s:,.0f} s"
+
+
+def cap_check_report(
+    rows: dict[str, Row],
+    large: Sequence[tuple[str, str, str, tuple[Any, ...]]],
+    check: Sequence[tuple[str, str, str, tuple[Any, ...]]],
+    observe_s: float,
+    other_s: float,
+) -> str:
+    """What the flight cap changes: the rows of ``check`` observed on ``other_s`` against
+    the same rows on ``observe_s`` (the table above)."""
+    first = {key: job for _, key, _, job in large}
+    a, b = _seen(observe_s), _seen(other_s)
+    header = ["report", "row", "preset", "t90 (s) median", f"30 s error / stay, {a}",
+              f"30 s error / stay, {b}", "difference", f"10 / 60 s, {a}", f"10 / 60 s, {b}",
+              f"stay 30 s (m), {a} / {b}"]  # fmt: skip
+    body, missing, diffs = [], [], []
+    for report_name, key, _, job in check:
+        preset, row = key.split("|", 1)
+        r1, r2 = rows.get(_key(first[key])) if key in first else None, rows.get(_key(job))
+        if r1 is None or r2 is None:
+            missing.append(f"{report_name} {row} ({preset})")
+            continue
+        d = _ratio(r2, 30.0) - _ratio(r1, 30.0)
+        diffs.append(d)
+        body.append([
+            report_name, row, preset, _fmt_t(r2.t90_s).split(" [")[0],
+            f"{_ratio(r1, 30.0):.2f}", f"{_ratio(r2, 30.0):.2f}", f"{d:+.2f}",
+            f"{_ratio(r1, 10.0):.2f} / {_ratio(r1, 60.0):.2f}",
+            f"{_ratio(r2, 10.0):.2f} / {_ratio(r2, 60.0):.2f}",
+            f"{_h(r1, 30.0)['stay_m']:.1f} / {_h(r2, 30.0)['stay_m']:.1f}",
+        ])  # fmt: skip
+    span = (f" The 30 s error / stay moves by {min(diffs):+.2f} to {max(diffs):+.2f} "
+            f"(median {float(np.median(diffs)):+.2f})." if diffs else "")  # fmt: skip
+    text = (
+        "### What the flight cap changes\n\n"
+        f"The rows of {', '.join(sorted({k.split('|', 1)[0] for _, k, _, _ in check}))} "
+        f"scored twice: the intruder trained on and scored on {a} of each flight (the "
+        f"table above) and on {b}"
+        + (" (to 90 % or the report's cap, as the 50 m rows)" if math.isinf(other_s) else "")
+        + f", same seeds.{span}\n\n"
+        + md_table(header, body)
+        + "\n"
+    )
+    if missing:
+        text += "\nNot scored (did not fit in the run's time): " + "; ".join(missing) + ".\n"
+    return text
+
+
 def figure(rows: dict[str, Row], areas: Sequence[str], names: Sequence[str], path: Path) -> None:
     import matplotlib
 
@@ -719,6 +783,23 @@ def run(args: argparse.Namespace) -> int:
     if not (math.isfinite(cap) and cap >= MIN_FLIGHT_CAP_S):
         raise CLIError(f"--flight-cap-s must be a number of seconds >= {MIN_FLIGHT_CAP_S:g}, "
                        f"got {cap:g}")  # fmt: skip
+    check_presets = [a for a in args.cap_check_presets.split(",") if a]
+    for a in check_presets:
+        if a not in PRESETS_LARGE:
+            raise CLIError(f"--cap-check-presets: unknown preset {a!r}; one of "
+                           f"{', '.join(PRESETS_LARGE)}")  # fmt: skip
+    if set(check_presets) - set(large_presets):
+        raise CLIError("--cap-check-presets must be among --large-presets")
+    if args.cap_check_s == "whole":
+        cap2 = math.inf
+    else:
+        try:
+            cap2 = float(args.cap_check_s)
+        except ValueError:
+            cap2 = math.nan
+        if not (math.isfinite(cap2) and cap2 >= MIN_FLIGHT_CAP_S) or cap2 == cap:
+            raise CLIError(f"--cap-check-s must be 'whole' or seconds >= {MIN_FLIGHT_CAP_S:g} "
+                           f"other than --flight-cap-s, got {args.cap_check_s!r}")  # fmt: skip
     train = tuple(range(11, 11 + args.train_seeds))
     test = tuple(range(1, 1 + args.test_seeds))
     if set(train) & set(test):
@@ -730,7 +811,8 @@ def run(args: argparse.Namespace) -> int:
         if job not in jobs:
             jobs.append(job)
     large = [] if args.no_cross else large_jobs(large_presets, train, test, cap)
-    for *_, job in large:  # 100 m first, then 200 m
+    check = [] if args.no_cross else large_jobs(check_presets, train, test, cap2)
+    for *_, job in large + check:  # 100 m first, then 200 m, then the cap check
         if job not in jobs:
             jobs.append(job)
     cache = Path(args.cache) if args.cache else None
@@ -745,6 +827,8 @@ def run(args: argparse.Namespace) -> int:
     rows.update({_key(j): done[_key(j)] for j in jobs if _key(j) in done and len(j) > 4})
     more = (f" --large-presets {','.join(large_presets)} --flight-cap-s {cap:g}"
             if large else "")  # fmt: skip
+    if check:
+        more += f" --cap-check-presets {','.join(check_presets)} --cap-check-s {args.cap_check_s}"
     md = report(rows, areas, names, train, test, time.perf_counter() - t0, more)
     fig = RESULTS_DIR / "figures" / "unpredictability_frontier.png"
     figure(rows, areas, names, fig)
@@ -753,6 +837,8 @@ def run(args: argparse.Namespace) -> int:
         md += "\n" + cross_report(rows, cross, large=bool(large))
     if large:
         md += "\n" + large_report(rows, large, cross, cap)
+    if check:
+        md += "\n" + cap_check_report(rows, large, check, cap, cap2)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(md)
