@@ -217,7 +217,11 @@ def large_specs() -> list[LargeSpec]:
         label += f", sensing {row['sensing_range_m']} m"
         out.append(LargeSpec("thesis.md", label, spec.preset, spec.sensing_m, dict(spec.cfg),
                              spec.cap_s))  # fmt: skip
-    out.sort(key=lambda r: int(r.preset.split("m")[0]))  # stable: 100 m first
+    # 100 m first, then 200 m; at each size the planners flown at a smaller size too
+    # come first (they answer whether the score changes with the area), stable otherwise
+    smaller = {_group(r, row) for r, row, _, _ in cross_specs()}
+    smaller |= {_group(s.report, s.row) for s in out if s.preset.startswith("100m")}
+    out.sort(key=lambda s: (int(s.preset.split("m")[0]), _group(s.report, s.row) not in smaller))
     return out
 
 
