@@ -29,6 +29,7 @@ from uavchaos.bench.thesis import (
     run_all,
     summarize,
 )
+from uavchaos.bench.unpredictability import FLIGHT_CAP_S
 
 DESCRIPTION = "boustrophedon / random walk / Levy walk vs chaotic planners, with lower bounds"
 
@@ -178,8 +179,10 @@ def run(args: argparse.Namespace) -> int:
         "prediction error with the two generic observers (better observer: 7.7 m in "
         "50m-0obs, so 6.2 m); the pattern-aware column is reported next to it. The learned "
         "intruder (trained on other seeds of the same planner, the strongest observer we "
-        "have) scores every planner row of the 50 m presets in "
-        "[unpredictability.md](unpredictability.md), second table.\n"
+        "have) scores every planner row in [unpredictability.md](unpredictability.md): the "
+        "50 m presets' on whole flights (second table), the 100 m and 200 m presets' on "
+        f"the first {FLIGHT_CAP_S:,.0f} s of each flight (third table; any row not scored is "
+        "named there).\n"
     )  # fmt: skip
     RESULTS_DIR.mkdir(parents=True, exist_ok=True)
     (RESULTS_DIR / "baselines.md").write_text(md)

@@ -1065,6 +1065,8 @@ def lorenz_summary(specs2, results) -> str:
 
 
 def ideas_markdown(ideas, results) -> str:
+    from uavchaos.bench.unpredictability import FLIGHT_CAP_S
+
     header = [
         "idea", "settings", "median t90 (s) [IQR]", "reached",
         "30 s pred. err. CV / circle / pattern (m)", "heading LE (1/s)", "transit share",
@@ -1127,6 +1129,9 @@ def ideas_markdown(ideas, results) -> str:
         "ahead (about 1-2 m) because the Lorenz robot circles within a few metres: the "
         "unpredictability bar is only met by the Arnold-based ones. The learned intruder "
         "(trained on other seeds of the same planner, the strongest observer we have) scores "
-        "every planner row of this report on the 50 m presets (Tables 2 and 3, the 50 m "
-        "hybrids, these ideas) in [unpredictability.md](unpredictability.md), second table.\n"
+        "every planner row of this report in [unpredictability.md](unpredictability.md): "
+        "the 50 m rows (Tables 2 and 3, the 50 m hybrids, these ideas) on whole flights "
+        "(second table), Table 3's 100 m and 200 m rows, with their 1 m or 4 m sensor, on "
+        f"the first {FLIGHT_CAP_S:,.0f} s of each flight (third table; any row not scored is "
+        "named there).\n"
     )
