@@ -934,6 +934,8 @@ def _settings(cfg: dict[str, Any]) -> str:
         ("frontier_min_m", "min"),
         ("frontier_window_m", "window"),
         ("ray_chain", "rays"),
+        ("ray_candidates", "headings"),
+        ("ray_pick", "pick"),
         ("scaling_f_per_m", "f/m"),
     ):
         if key in ex:
