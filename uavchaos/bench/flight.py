@@ -112,6 +112,30 @@ def planner_specs() -> dict[str, dict[str, Any]]:
     }  # fmt: skip
 
 
+#: a variant row of ``--try``: "<planner row> + <JSON of technique options>"
+VARIANT_SEP = " + "
+
+
+def spec_for(name: str) -> dict[str, Any]:
+    """The options of planner row ``name``, or of a ``--try`` variant: a row of
+    :func:`planner_specs` with technique options (``extra``) merged over its own."""
+    import json
+
+    specs = planner_specs()
+    if name in specs or VARIANT_SEP not in name:
+        return specs[name]
+    base, _, extra = name.partition(VARIANT_SEP)
+    spec = dict(specs[base])
+    spec["extra"] = {**dict(spec.get("extra") or {}), **json.loads(extra)}
+    return spec
+
+
+def variant_name(base: str, extra: dict[str, Any]) -> str:
+    import json
+
+    return f"{base}{VARIANT_SEP}{json.dumps(extra, sort_keys=True)}"
+
+
 # ------------------------------------------------------------------------ the flight
 @dataclass
 class Flown:
@@ -268,7 +292,7 @@ def run_one(args: tuple[str, str, float, int, bool]) -> FlightRun:
     env = field_environment(field_name)
     rng, model = FIELDS[field_name]
     sensor = Sensor(range_m=rng, model=model)  # type: ignore[arg-type]
-    spec = planner_specs()[planner_name]
+    spec = spec_for(planner_name)
     cap = 400_000.0 / speed
     stop = StopCondition(0.9, max_time_s=cap)
     t = time.perf_counter()
@@ -318,7 +342,7 @@ def intruder_one(job: IntruderJob) -> dict[str, Any]:
     env = field_environment(field_name)
     rng, model = FIELDS[field_name]
     sensor = Sensor(range_m=rng, model=model)  # type: ignore[arg-type]
-    spec = planner_specs()[planner_name]
+    spec = spec_for(planner_name)
     vehicle = Vehicle(speed_mps=speed, model="multicopter")
     stop = StopCondition(None, max_time_s=400_000.0 / speed)
     tracks: dict[int, Track] = {}
@@ -429,6 +453,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="held-out flights: seeds 1..N (N <= 10)")  # fmt: skip
     p.add_argument("--intruder-cache", default="out/bench_cache/flight_intruder.pkl",
                    help="'' to disable")  # fmt: skip
+    p.add_argument(
+        "--try", dest="try_cases", default="", metavar="FIELD:SPEED,...",
+        help="score variants of --try-base with the learned intruder at these (field, "
+        "speed) cases and print a table (no report is written; cached with the intruder)",
+    )  # fmt: skip
+    p.add_argument("--try-base", default="high", metavar="PLANNER",
+                   help="the row the variants start from: a level (fast, balanced, high) "
+                   "or a planner row's name (default: high)")  # fmt: skip
+    p.add_argument(
+        "--try-variant", action="append", default=[], metavar="KEY=VALUE,...",
+        help="one variant: technique options over the base's (repeatable, one row each)",
+    )  # fmt: skip
     p.add_argument(
         "--mavlink-check",
         action="store_true",
@@ -620,8 +656,75 @@ def _names(text: str, specs: dict[str, Any]) -> list[str]:
     return out
 
 
+def try_variants(args: argparse.Namespace) -> str:
+    """``--try``: the learned intruder's 30 s error / stay and the flight's length for the
+    base row and each variant, per (field, speed); a table for the reader, not the report."""
+    from uavchaos.cli import CLIError
+    from uavchaos.cli.plan import parse_extra
+    from uavchaos.errors import InvalidInputError
+    from uavchaos.planning.techniques import check_extra
+
+    specs = planner_specs()
+    base = LEVEL_ROWS.get(args.try_base, args.try_base)
+    if base not in specs or "baseline" in specs[base]:
+        raise CLIError(f"--try-base: expected a level or a chaotic planner row, got "
+                       f"{args.try_base!r}")  # fmt: skip
+    cases = []
+    for item in (c for c in args.try_cases.split(",") if c):
+        f, _, v = item.partition(":")
+        try:
+            speed = float(v)
+        except ValueError:
+            speed = math.nan
+        if f not in FIELDS or not 0 < speed <= 200:
+            raise CLIError(f"--try: expected FIELD:SPEED (FIELD one of {', '.join(FIELDS)}, "
+                           f"SPEED in (0, 200] m/s), got {item!r}")  # fmt: skip
+        cases.append((f, speed))
+    names = [base]
+    for item in args.try_variant:
+        try:
+            extra = parse_extra([t for t in item.split(",") if t], "--try-variant")
+            check_extra(extra)
+        except InvalidInputError as exc:
+            raise CLIError(f"--try-variant {exc.field.removeprefix('planner.extra.')}: "
+                           f"{exc.reason}") from None  # fmt: skip
+        names.append(variant_name(base, extra))
+    if not (2 <= args.intruder_train_seeds and 1 <= args.intruder_test_seeds <= 10):
+        raise CLIError("need --intruder-train-seeds >= 2 and 1 <= --intruder-test-seeds <= 10")
+    train = tuple(range(11, 11 + args.intruder_train_seeds))
+    test = tuple(range(1, 1 + args.intruder_test_seeds))
+    jobs = [(f, n, v, train, test) for f, v in cases for n in names]
+    icache = Path(args.intruder_cache) if args.intruder_cache else None
+    scores = run_intruder(jobs, args.workers, icache, args.no_run)
+    rows = []
+    for job in jobs:
+        res = scores.get(_intruder_key(job))
+        if res is None:
+            continue
+        f, name, v = job[:3]
+        by_h = {h["horizon_s"]: h for h in res["score"]["horizons"]}
+        label = "base" if name == base else name.partition(VARIANT_SEP)[2]
+        rows.append([f, f"{v:g}", label, f"**{by_h[30.0]['error_over_stay']:.2f}**",
+                     f"{by_h[10.0]['error_over_stay']:.2f} / "
+                     f"{by_h[60.0]['error_over_stay']:.2f}",
+                     f"{by_h[30.0]['stay_m']:.1f}", f"{res['flight_s']:,.0f}"])  # fmt: skip
+    head = (f"Base: {base}. The learned intruder trained on the flown tracks of seeds "
+            f"{train[0]}..{train[-1]}, scored on {test[0]}..{test[-1]}; a flight ends at 90 % "
+            f"reported coverage or after {INTRUDER_CAP_S:,.0f} s.\n\n")  # fmt: skip
+    return head + md_table(["field", "m/s", "variant (technique options over the base)",
+                            "30 s error / stay", "10 / 60 s", "stay 30 s (m)",
+                            "flight (s, median of the test seeds)"], rows)  # fmt: skip
+
+
 def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
+    if args.try_cases or args.try_variant:
+        if not args.try_cases:
+            from uavchaos.cli import CLIError
+
+            raise CLIError("--try-variant: only with --try FIELD:SPEED")
+        print(try_variants(args), flush=True)
+        return 0
     fields = [f for f in args.fields.split(",") if f]
     for f in fields:
         if f not in FIELDS:
