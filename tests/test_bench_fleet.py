@@ -107,3 +107,31 @@ def test_bench_fleet_diagnose_flies_the_variants(monkeypatch, capsys):
         assert "--extra ray_candidat" in err and len(err.strip().splitlines()) == 1
     assert main(["bench", "fleet", "--extra", "ray_candidates=8", "--cache", ""]) == 2
     assert "only with --diagnose" in capsys.readouterr().err
+
+
+def test_the_fleet_frontier_puts_each_row_against_the_sweeps_time_and_observing_pd(tmp_path):
+    from uavchaos.bench import fleet as bf
+
+    def run(planner: str, n: int, seed: int, t90: float | None, pd: float) -> bf.FleetRun:
+        scores = {"detection": {"60": {"mean": 0.5, "observing": pd}}}
+        return bf.FleetRun("200m-0obs", planner, n, seed, t90, scores, 0, None, True, 1, 1.0, 0.0)
+
+    results = {
+        "a": run("sweeps", 2, 1, 100.0, 0.05),
+        "b": run("sweeps", 2, 2, 120.0, 0.07),
+        "c": run("rays partition", 2, 1, 90.0, 0.2),
+        "d": run("rays partition", 2, 2, 130.0, 0.4),
+        "e": run("random walks", 2, 1, None, 0.6),
+        "f": run("rays partition (fixed windows)", 2, 1, 50.0, 0.9),
+    }
+    names = ["rays partition", "rays partition (fixed windows)", "sweeps", "random walks"]
+    md = bf.frontier(results, ["200m-0obs"], [2], names, tmp_path)
+    rows = [ln for ln in md.splitlines() if ln.startswith("| 200m-0obs")]
+    # medians: rays 110 s over the sweeps' 110 s, P_D 0.3; fixed windows left out;
+    # a row that never reaches 90 % keeps its P_D and says so
+    assert rows == [
+        "| 200m-0obs | 2 | rays partition | 110 | 1.00 | 0.300 |",
+        "| 200m-0obs | 2 | sweeps | 110 | 1.00 | 0.060 |",
+        "| 200m-0obs | 2 | random walks | - | not reached | 0.600 |",
+    ]
+    assert (tmp_path / "fleet_frontier.png").stat().st_size > 0

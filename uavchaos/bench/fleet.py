@@ -984,6 +984,79 @@ def figures(results: dict[str, FleetRun], fields: Sequence[str], counts: Sequenc
     return out
 
 
+def frontier(results: dict[str, FleetRun], fields: Sequence[str], counts: Sequence[int],
+             names: Sequence[str], fig_dir: Path) -> str:  # fmt: skip
+    """Issue 14's frontier for fleets: time to 90 % (over the sweeps' at the same field and
+    N) against the observing intruder's P_D(60 s), per (field, N, row), with its figure."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter
+
+    tau = f"{TAUS_S[0]:g}"
+
+    def med(f: str, name: str, n: int, get: Any) -> float:
+        vals = [get(r) for r in results.values()
+                if (r.field_name, r.planner, r.vehicles) == (f, name, n)]  # fmt: skip
+        vals = [v for v in vals if v is not None]
+        return float(np.median(vals)) if vals else math.nan
+
+    shown = [n for n in names if "(fixed windows)" not in n]
+    rows, points = [], []
+    for f in fields:
+        for n in counts:
+            sweep = med(f, "sweeps", n, lambda r: r.first_lap_s)
+            for name in shown:
+                t90 = med(f, name, n, lambda r: r.first_lap_s)
+                pd = med(f, name, n, lambda r: _get(r, "detection", tau, "observing"))
+                if math.isnan(pd):
+                    continue
+                x = t90 / sweep if math.isfinite(t90) and sweep > 0 else math.nan
+                points.append((f, n, name, x, pd))
+                rows.append([f, n, name, "-" if math.isnan(t90) else f"{t90:,.0f}",
+                             "not reached" if math.isnan(x) else f"{x:.2f}",
+                             f"{pd:.3f}"])  # fmt: skip
+    if not rows:
+        return ""
+    fig, axes = plt.subplots(1, len(fields), figsize=(4.5 * len(fields), 4), squeeze=False)
+    markers = "osD^v<>p*hX"
+    for ax, f in zip(axes[0], fields, strict=True):
+        for colour, name in enumerate(shown):
+            for i, n in enumerate(counts):
+                pts = [(x, y) for ff, nn, nm, x, y in points
+                       if (ff, nn, nm) == (f, n, name) and math.isfinite(x)]  # fmt: skip
+                if pts:
+                    ax.plot(*zip(*pts, strict=True), markers[i % len(markers)],
+                            color=f"C{colour}", label=f"{name}, N={n}")  # fmt: skip
+        ax.set_title(f"{f}", fontsize=9)
+        ax.set_xlabel("time to 90 % / sweeps' (same N)")
+        ax.set_ylabel(f"observing P_D({tau} s)")
+        ax.set_xscale("log")
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.xaxis.set_minor_formatter(FuncFormatter(lambda v, _: f"{v:g}" if v in (2, 3, 5) else ""))
+        ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=5, ncol=2)
+    fig.tight_layout()
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    p = fig_dir / "fleet_frontier.png"
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return (
+        "\n## The frontier for fleets: speed against the observing intruder\n\n"
+        "Issue 14's frontier (docs/unpredictability.md) for the fleet rows above: each "
+        f"row's median time to 90 % over the sweeps' at the same field and N (left: faster), "
+        f"against the median P_D({tau} s) of the observing intruder, who starts right after "
+        "a vehicle leaves the cell (up: harder to attack unseen). Rows with fixed windows "
+        "are left out (they are the same planners, slower). Same runs as the tables above.\n\n"
+        + md_table(
+            ["field", "N", "row", "time to 90 % (s)", "x sweeps' time", f"observing P_D({tau} s)"],
+            rows,
+        )  # fmt: skip
+        + f"\n\n![time to 90 % against the observing P_D({tau} s)](figures/{p.name})\n"
+    )
+
+
 def run(args: argparse.Namespace) -> int:
     from uavchaos.cli import CLIError
 
@@ -1049,6 +1122,7 @@ def run(args: argparse.Namespace) -> int:
     if results:
         figs = figures(results, fields, counts, names, out.parent / "figures")
         md += "\n" + "\n".join(f"![{c}]({p})" for p, c in figs)
+        md += "\n" + frontier(results, fields, counts, names, out.parent / "figures")
     out.write_text(md + "\n")
     print(f"wrote {out}", flush=True)
     return 0
