@@ -48,3 +48,21 @@ def test_bad_try_input_is_one_line_and_exit_2(argv, needle):
     lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and needle in lines[0], proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_the_intruder_section_names_the_rows_not_scored_yet():
+    score = {"horizons": [{"horizon_s": h, "error_m": 5.0, "stay_m": 10.0,
+                           "error_over_stay": 0.5, "learner": "hgb"}
+                          for h in (10.0, 30.0, 60.0)]}  # fmt: skip
+    seeds = (flight.INTRUDER_TRAIN_SEEDS, flight.INTRUDER_TEST_SEEDS)
+    jobs = [
+        ("50m-5obs", "standard Arnold", 5.0, *seeds),
+        ("50m-5obs", "thesis hybrid", 5.0, *seeds),
+    ]
+    scores = {flight._intruder_key(jobs[0]): {"score": score, "flight_s": 700.0, "wall_s": 1.0}}
+    md = flight.intruder_report({}, scores, jobs)
+    assert "| 50m-5obs | standard Arnold |" in md and "| 50m-5obs | thesis hybrid |" not in md
+    assert "Not scored yet (1 of 2 rows" in md and "50m-5obs: thesis hybrid." in md
+    # every row scored: no such line (the report is as before)
+    scores[flight._intruder_key(jobs[1])] = scores[flight._intruder_key(jobs[0])]
+    assert "Not scored yet" not in flight.intruder_report({}, scores, jobs)

@@ -385,11 +385,13 @@ def intruder_report(results: dict[str, FlightRun], scores: dict[str, Any],
               "flight (s, median)"]  # fmt: skip
     rows = []
     worst: dict[str, tuple[float, float]] = {}
+    missing: list[str] = []
     speed = jobs[0][2]
     for job in jobs:
         f, name, v, train, test = job
         res = scores.get(_intruder_key(job))
         if res is None:
+            missing.append(f"{f}: {name}")
             continue
         by_h = {h["horizon_s"]: h for h in res["score"]["horizons"]}
         flown = _med([r.flown_t90_s for r in _runs(results, f, name, v)])
@@ -423,7 +425,9 @@ def intruder_report(results: dict[str, FlightRun], scores: dict[str, Any],
         "the flown time to 90 % (the table above) over the sweep's. Cached in "
         "`out/bench_cache/flight_intruder.pkl`.\n\n"
         "Worst over the fields:\n\n" + "\n".join(lines) + "\n\n" + md_table(header, rows) + "\n"
-    )
+        + (f"\nNot scored yet ({len(missing)} of {len(jobs)} rows; the same command scores "
+           "them, resuming from the cache): " + "; ".join(missing) + ".\n" if missing else "")
+    )  # fmt: skip
 
 
 # ---------------------------------------------------------------------------- report
@@ -446,6 +450,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--intruder-level-speeds", default="", metavar="V,V",
         help="also score the unpredictability levels' rows with the learned intruder at "
         "these speeds (comma list, each one of --speeds), a section per speed",
+    )  # fmt: skip
+    p.add_argument(
+        "--intruder-level-rows", choices=("levels", "all"), default="levels",
+        help="rows scored at --intruder-level-speeds: the levels' (default) or every "
+        "--intruder-planners row, as at --intruder-speed",
     )  # fmt: skip
     p.add_argument("--intruder-train-seeds", type=int, default=len(INTRUDER_TRAIN_SEEDS),
                    help="training flights: seeds 11..10+N")  # fmt: skip
@@ -521,7 +530,7 @@ def _fmt(m: tuple[float, float, float]) -> str:
 def report(results: dict[str, FlightRun], seeds: int, fields: Sequence[str],
            speeds: Sequence[float], planners: Sequence[str], elapsed_s: float,
            intruder: tuple[Sequence[str], float, Sequence[int], Sequence[int]] | None = None,
-           level_speeds: Sequence[float] = (),
+           level_speeds: Sequence[float] = (), level_rows: str = "levels",
            ) -> str:  # fmt: skip
     from uavchaos.planning.options import PRODUCT_UNPREDICTABILITY
 
@@ -607,6 +616,7 @@ def report(results: dict[str, FlightRun], seeds: int, fields: Sequence[str],
         )
         if level_speeds:
             cmd += " --intruder-level-speeds " + ",".join(f"{v:g}" for v in level_speeds)
+            cmd += " --intruder-level-rows all" * (level_rows == "all")
     return (
         "# Flown coverage at drone speeds\n\n"
         f"Machine: {machine_line()}. Command: `{cmd}` ({elapsed_s / 60:.1f} min for the runs "
@@ -757,10 +767,12 @@ def run(args: argparse.Namespace) -> int:
             f"--intruder-level-speeds: expected speeds of --speeds other than "
             f"--intruder-speed, got {args.intruder_level_speeds!r}"
         )
-    level_jobs = {
-        v: [(f, n, v, train, test) for f in fields for n in LEVEL_ROWS.values() if n in names]
-        for v in lspeeds
-    }
+    level_rows = (
+        inames
+        if args.intruder_level_rows == "all"
+        else [n for n in LEVEL_ROWS.values() if n in names]
+    )
+    level_jobs = {v: [(f, n, v, train, test) for f in fields for n in level_rows] for v in lspeeds}
     # the intruder's table reads the flown times at its speed (and the sweep's)
     ispeed = [] if args.intruder_speed in speeds or not inames else [args.intruder_speed]
     jobs += [(f, p, v, s, False) for f in fields for v in ispeed
@@ -773,7 +785,7 @@ def run(args: argparse.Namespace) -> int:
                           args.workers, icache, args.no_run)  # fmt: skip
     md = report(results, args.seeds, fields, speeds, names, time.perf_counter() - t0,
                 intruder=(inames, args.intruder_speed, train, test),
-                level_speeds=lspeeds)  # fmt: skip
+                level_speeds=lspeeds, level_rows=args.intruder_level_rows)  # fmt: skip
     figs = figures(fields, speeds, names, results)
     md += "\n" + "\n".join(f"![{c}]({p})" for p, c in figs) + "\n"
     if ijobs:
