@@ -27,6 +27,8 @@ from service.schemas import (
 from uavchaos.errors import InvalidInputError
 from uavchaos.planning.environment import (
     Environment,
+    area_polygon,
+    check_local_frame,
     default_start,
     get_preset,
     polygons_from_geojson,
@@ -263,10 +265,10 @@ def build_inputs(req: MissionCreate, seed: int) -> MissionInputs:
             start = base.start_ne
         name = base.name
     else:
-        polys = _spec_polygons(req.area, req, origin, "area")
-        if len(polys) != 1:
-            raise InvalidInputError("area", f"must hold exactly one polygon, got {len(polys)}")
-        area_poly, obstacles, name = polys[0], extra, req.name or "custom"
+        area_poly = area_polygon(_spec_polygons(req.area, req, origin, "area"), "area")
+        if isinstance(req.area, PolygonArea) and req.frame == "ned":
+            check_local_frame(area_poly, "area")
+        obstacles, name = extra, req.name or "custom"
         if start is None:
             try:
                 start = default_start(area_poly, obstacles)

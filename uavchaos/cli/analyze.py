@@ -104,6 +104,18 @@ def _sweep_values(args: argparse.Namespace) -> np.ndarray:
     return parameter_values(args.range[0], args.range[1], args.steps)
 
 
+def _out_dir(path: Path) -> Path:
+    """The ``--out`` directory, created and checked writable before any computation."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / ".uavchaos-write-check"
+        probe.touch()
+        probe.unlink()
+    except OSError as exc:
+        raise InvalidInputError("--out", f"cannot write to {path}: {exc.strerror}") from None
+    return path
+
+
 def _check_param(cls, param: str) -> None:
     if param not in cls.param_names:
         raise InvalidInputError(
@@ -118,6 +130,7 @@ def run_bifurcation(args: argparse.Namespace) -> int:
     cls = get_system(args.system)
     _check_param(cls, args.param)
     values = _sweep_values(args)
+    _out_dir(args.out)
     if not 1 <= args.coord <= cls.dim:
         raise InvalidInputError("coord", f"must be 1..{cls.dim} for {cls.name}, got {args.coord}")
     overrides = _overrides(args.set)
@@ -181,6 +194,7 @@ def run_lyapunov(args: argparse.Namespace) -> int:
     if args.range is None:
         raise CLIError("--param needs --range START STOP")
     values = _sweep_values(args)
+    _out_dir(args.out)
     t0 = time.perf_counter()
     ex = lyapunov_sweep(cls, args.param, values, state0, overrides, spectrum=args.spectrum, **kw)
     elapsed = time.perf_counter() - t0
@@ -264,6 +278,7 @@ def run_race(args: argparse.Namespace) -> int:
     from uavchaos.planning.environment import get_preset
 
     get_preset(args.preset)
+    _out_dir(args.out)
     seeds = tuple(range(args.first_seed, args.first_seed + args.seeds))
 
     def progress(system: str, seed: int, t90: float) -> None:

@@ -192,6 +192,14 @@ def _read_samples(path: Path) -> Iterator[Any]:
         raise InvalidInputError("--samples", f"cannot read {path}: {exc.strerror}") from None
 
     def rows() -> Iterator[Any]:
+        try:
+            yield from records()
+        except UnicodeDecodeError:
+            raise InvalidInputError("--samples", f"{path} is not UTF-8 text") from None
+        except csv.Error as exc:
+            raise InvalidInputError("--samples", f"{path}: {exc}") from None
+
+    def records() -> Iterator[Any]:
         with fh:
             if suffix == ".csv":
                 for i, row in enumerate(csv.DictReader(fh)):

@@ -267,6 +267,8 @@ def load_json(path: Path, field: str) -> Any:
         raise InvalidInputError(field, f"cannot read {path}: {exc.strerror}") from None
     except json.JSONDecodeError as exc:
         raise InvalidInputError(field, f"{path} is not valid JSON: {exc.msg}") from None
+    except UnicodeDecodeError:
+        raise InvalidInputError(field, f"{path} is not UTF-8 text (JSON expected)") from None
 
 
 def build_environment(args: argparse.Namespace):

@@ -12,6 +12,7 @@ The thesis' layouts are named presets (``50m-0obs`` ... ``200m-5obs``, see
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -160,28 +161,31 @@ class Environment:
     ) -> Environment:
         """Build from GeoJSON in local metres (x = east_m, y = north_m).
 
-        ``area`` is a Polygon, a Feature or a FeatureCollection holding one polygon;
-        ``obstacles`` any of those (or a list of them) holding any number of polygons.
+        ``area`` is a Polygon, a Feature or a FeatureCollection holding one polygon (or
+        several that join into one, :func:`area_polygon`); ``obstacles`` any of those (or
+        a list of them) holding any number of polygons. Coordinates that look like WGS84
+        lon/lat degrees are refused (:func:`check_local_frame`).
         Without ``start_ne`` the start is a point inside the free space near the
         area's south-west corner.
         """
-        area_polys = polygons_from_geojson(area, "area")
-        if len(area_polys) != 1:
-            raise InvalidInputError("area", f"must hold exactly one polygon, got {len(area_polys)}")
+        area_poly = area_polygon(polygons_from_geojson(area, "area"), "area")
+        check_local_frame(area_poly, "area")
         obs: list[Polygon] = []
         if obstacles is not None:
             items = obstacles if isinstance(obstacles, Sequence) else [obstacles]
             for i, item in enumerate(items):
                 obs.extend(polygons_from_geojson(item, f"obstacles[{i}]"))
         if start_ne is None:
-            start_ne = default_start(area_polys[0], obs)
-        return cls(area_polys[0], tuple(obs), start_ne, name)
+            start_ne = default_start(area_poly, obs)
+        return cls(area_poly, tuple(obs), start_ne, name)
 
 
 def default_start(area: Polygon, obstacles: Sequence[Polygon]) -> tuple[float, float]:
     """A free point near the south-west corner of the area (used when no start is given)."""
     area = validate_polygon(area, "area")
     free = area.difference(unary_union(obstacles)) if obstacles else area
+    if free.is_empty or free.area <= 1e-9 * area.area:
+        raise InvalidInputError("obstacles", "obstacles cover the whole area: no free space")
     inner = free.buffer(-0.5)
     target = free if inner.is_empty else inner
     minx, miny, _, _ = area.bounds
@@ -214,12 +218,93 @@ def polygons_from_geojson(obj: Any, field_name: str) -> list[Polygon]:
         raise InvalidInputError(
             field_name, f"geometry type must be Polygon or MultiPolygon, got {kind!r}"
         )
+    _check_positions(obj.get("coordinates"), 2 if kind == "Polygon" else 3, field_name)
     try:
         geom = shape(obj)
     except Exception as exc:  # shapely raises several types for malformed coordinates
         raise InvalidInputError(field_name, f"malformed coordinates: {exc}") from None
     polys = list(geom.geoms) if isinstance(geom, MultiPolygon) else [geom]
     return [validate_polygon(p, field_name) for p in polys]
+
+
+def _check_positions(coords: Any, depth: int, field_name: str) -> None:
+    """GeoJSON nesting of ``coords`` (``depth`` list levels above the positions) and every
+    position ``[x, y]`` (a third value, an altitude, is allowed and ignored) made of
+    finite numbers: no strings, no booleans, no NaN/inf (RFC 7946, section 3.1.1)."""
+    if coords is None or (isinstance(coords, list | tuple) and not coords):
+        return  # validate_polygon says "no coordinates"
+    if not isinstance(coords, list | tuple):
+        raise InvalidInputError(
+            field_name, f"malformed coordinates: expected a list, got {type(coords).__name__}"
+        )
+    if depth > 0:
+        for c in coords:
+            _check_positions(c, depth - 1, field_name)
+        return
+    if not 2 <= len(coords) <= 3:
+        raise InvalidInputError(
+            field_name, f"a position must be [x, y] (or [x, y, z]), got {coords!r:.60}"
+        )
+    for v in coords:
+        if isinstance(v, bool) or not isinstance(v, numbers.Real):
+            raise InvalidInputError(
+                field_name, f"coordinates must be numbers, got {v!r:.30} in {coords!r:.60}"
+            )
+        if not math.isfinite(v):
+            raise InvalidInputError(field_name, "coordinates must be finite numbers (no NaN/inf)")
+
+
+def area_polygon(polys: Sequence[Polygon], field_name: str = "area") -> Polygon:
+    """The one survey polygon of an area given as ``polys`` (the polygons of a GeoJSON
+    Polygon, MultiPolygon, Feature or FeatureCollection).
+
+    One polygon is used as it is. Several are joined (an area drawn in pieces that touch
+    or overlap); if they do not join into one polygon the area has islands, which one
+    vehicle cannot fly between without leaving the area: refused, naming the count."""
+    if not polys:
+        raise InvalidInputError(field_name, "holds no polygon")
+    if len(polys) == 1:
+        return polys[0]
+    joined = unary_union(list(polys))
+    if isinstance(joined, Polygon):
+        return validate_polygon(joined, field_name)
+    parts = len(joined.geoms) if hasattr(joined, "geoms") else len(polys)
+    raise InvalidInputError(
+        field_name,
+        f"holds {parts} separate polygons (islands): a vehicle cannot fly between them "
+        "without leaving the area; give one polygon (or pieces that touch), or plan each "
+        "island as its own area",
+    )
+
+
+#: An area whose two extents are both below this (metres, or degrees if it is lon/lat)
+#: and which lies further than :data:`_DEGREES_AWAY` times its size from the origin is
+#: read as WGS84 degrees given where local metres are expected.
+_DEGREES_EXTENT = 0.5
+_DEGREES_AWAY = 10.0
+
+
+def check_local_frame(poly: Polygon, field_name: str = "area") -> None:
+    """Refuse an area in local metres that is really WGS84 lon/lat degrees.
+
+    GeoJSON files (RFC 7946) usually hold lon/lat; read as metres such an area is a
+    patch of a few millimetres to centimetres some 10-180 m from the origin. An area
+    below 0.5 m x 0.5 m leaves no room for the planner's 0.5 m boundary offset anyway,
+    so the check refuses nothing that could be flown with the defaults: every
+    coordinate within lon/lat ranges (x in [-180, 180], y in [-90, 90]), both extents
+    below 0.5 and the area further than 10 times its size from (0, 0)."""
+    minx, miny, maxx, maxy = poly.bounds
+    size = max(maxx - minx, maxy - miny)
+    in_range = -180.0 <= minx <= maxx <= 180.0 and -90.0 <= miny <= maxy <= 90.0
+    away = max(abs(minx), abs(maxx), abs(miny), abs(maxy))
+    if in_range and size < _DEGREES_EXTENT and away > _DEGREES_AWAY * size:
+        raise InvalidInputError(
+            field_name,
+            f"coordinates look like WGS84 lon/lat degrees (x {minx:g}..{maxx:g}, "
+            f"y {miny:g}..{maxy:g}: {size:.3g} m across as metres), but this input is local "
+            "metres (x = east_m, y = north_m); convert to local metres about an origin, or "
+            'use the service\'s frame "wgs84" with an origin',
+        )
 
 
 # -- thesis presets ------------------------------------------------------------------

@@ -91,6 +91,12 @@ def build_free_space(
         )
         region = region.difference(inflated)
     if region.is_empty or region.area <= 0:
+        if not env.obstacles:  # nothing but the area itself to blame
+            raise InvalidInputError(
+                "area",
+                f"too small or too narrow: no free space remains {boundary_offset_m:g} m "
+                "(the boundary offset) inside its edges",
+            )
         raise InvalidInputError(
             "obstacles",
             "no free space remains once the boundary offset and obstacle clearance are kept",

@@ -118,6 +118,8 @@ def load_profile(path: Path, field: str = "profile") -> Profile:
         raise InvalidInputError(field, f"cannot read {path}: {exc.strerror}") from None
     except json.JSONDecodeError as exc:
         raise InvalidInputError(field, f"{path} is not valid JSON: {exc.msg}") from None
+    except UnicodeDecodeError:
+        raise InvalidInputError(field, f"{path} is not UTF-8 text (JSON expected)") from None
     return profile_from_data(data, field)
 
 
