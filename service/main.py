@@ -15,12 +15,13 @@ from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
 from typing import Any
 
-from fastapi import FastAPI
+from fastapi import Depends, FastAPI
 
 from service.build import MissionInputs
 from service.config import Settings
 from service.db import MissionStore
 from service.errors import BodySizeLimit, install_handlers
+from service.query import reject_unknown_query
 from service.routers import artifacts, console, flights, health, missions, waypoints
 from service.runner import MissionRegistry, default_planner_factory, warm_up
 
@@ -80,6 +81,8 @@ def create_app(
             "`X-API-Key` when the service is not bound to loopback. See docs/service.md."
         ),
         lifespan=lifespan,
+        # an unknown query parameter is a 422 naming it (service/query.py)
+        dependencies=[Depends(reject_unknown_query)],
     )
     # bodies over the limit get a JSON 413 like every other limit (Starlette's own
     # limit answers in plain text)

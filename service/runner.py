@@ -643,6 +643,8 @@ class MissionRunner:
                 yield seq, texts
                 seq += len(texts)
                 sent += len(texts)
+                if limit is not None and sent >= limit:
+                    return  # no pacing wait after the last waypoint asked for
                 ahead = sent / rate_wps - (time.monotonic() - t0)
                 await asyncio.sleep(ahead if ahead > 0 else 0)
         finally:

@@ -15,7 +15,14 @@ import dataclasses
 import typing
 from typing import Annotated, Any, ClassVar, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, create_model, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictBool,
+    create_model,
+    model_validator,
+)
 from pydantic.fields import FieldInfo
 
 from uavchaos.planning.fleet import MAX_VEHICLES, Deconfliction
@@ -306,7 +313,7 @@ class MetricsSpec(BaseModel):
     """What metrics.json adds beyond the built-in figures (docs/service.md)."""
 
     model_config = _strict
-    learned_intruder: bool = Field(
+    learned_intruder: StrictBool = Field(
         False,
         description="add the learned intruder's 10/30/60 s errors on this mission's plan, "
         "trained on other seeds of the same configuration (cached per configuration; "

@@ -40,11 +40,18 @@ router = APIRouter(prefix="/v1/missions", tags=["waypoints"])
 NDJSON = "application/x-ndjson"
 SSE = "text/event-stream"
 
+#: slowest pace: one waypoint per 1000 s (a smaller positive rate would wait for ever)
+MIN_RATE_WPS = 1.0e-3
+
 FromSeq = Annotated[int | None, Query(ge=0, le=2**53, description="first seq to send")]
 Limit = Annotated[int | None, Query(ge=1, le=10**9, description="at most this many")]
 RateWps = Annotated[
     float | None,
-    Query(gt=0, le=1.0e7, description="pace the stream (waypoints/s); default: the limit"),
+    Query(
+        ge=MIN_RATE_WPS,
+        le=1.0e7,
+        description="pace the stream (waypoints/s, at least 0.001); default: the limit",
+    ),
 ]
 
 
@@ -297,9 +304,9 @@ async def _ws_stream(
     if (
         from_seq < 0
         or (limit is not None and limit < 1)
-        or (rate_wps is not None and not rate_wps > 0)
+        or (rate_wps is not None and not rate_wps >= MIN_RATE_WPS)
     ):
-        return await fail(422, "from_seq must be >= 0, limit >= 1, rate_wps > 0")
+        return await fail(422, f"from_seq must be >= 0, limit >= 1, rate_wps >= {MIN_RATE_WPS:g}")
     try:
         rate = _rate(settings, rate_wps)
         slot = _Slot(registry)
