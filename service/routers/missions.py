@@ -19,6 +19,8 @@ from service.profiles import resolve_profile
 from service.runner import MissionRunner
 from service.schemas import MissionCreate, MissionList, MissionOut, MissionStatus, Progress
 from uavchaos.errors import InvalidInputError
+from uavchaos.planning.planner import Planner
+from uavchaos.planning.reach import check_target_reachable
 
 router = APIRouter(prefix="/v1/missions", tags=["missions"])
 
@@ -118,6 +120,8 @@ def prepare(
         )
     try:
         planner = factory(inputs)
+        if isinstance(planner, Planner):  # a target the start's part cannot reach: 422
+            check_target_reachable(planner)
         it = planner.blocks()
         first = next(it)
     except InvalidInputError:

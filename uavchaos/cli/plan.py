@@ -419,6 +419,12 @@ def run(args: argparse.Namespace) -> int:
     resume_gc()  # paused during start-up (uavchaos.cli.main)
     if planner.stop.endless:
         raise CLIError("an endless plan needs --max-time or a --target")
+    from uavchaos.planning.reach import check_target_reachable
+
+    try:
+        check_target_reachable(planner)  # a target it can never reach would plan for ever
+    except InvalidInputError as exc:
+        raise _flag_error(exc) from None
     scorer = patrol_scorer(args, planner.stop, planner.env, planner.sensor)
     dynamic = planner.vehicle.dynamic
     fh, fmt = _open_writer(args.out, dynamic) if args.out else (None, "")
