@@ -108,7 +108,8 @@ def make_storage(path: str | None) -> Any:
 
 
 def _pick(pareto: list[Any], how: str) -> Any:
-    if len(pareto) == 1 or how == "fastest":
+    # one objective: ties on it (trials that all hit the time cap) are all "best"
+    if len(pareto) == 1 or how == "fastest" or len(pareto[0].values) < 2:
         return min(pareto, key=lambda t: (t.values[0], t.number))
     if how == "least-predictable":
         return max(pareto, key=lambda t: (t.values[1], -t.number))
