@@ -698,6 +698,7 @@ def cap_check_report(
               f"30 s error / stay, {b}", "difference", f"10 / 60 s, {a}", f"10 / 60 s, {b}",
               f"stay 30 s (m), {a} / {b}"]  # fmt: skip
     body, missing, diffs = [], [], []
+    walls: list[tuple[float, float]] = []
     for report_name, key, _, job in check:
         preset, row = key.split("|", 1)
         r1, r2 = rows.get(_key(first[key])) if key in first else None, rows.get(_key(job))
@@ -706,6 +707,7 @@ def cap_check_report(
             continue
         d = _ratio(r2, 30.0) - _ratio(r1, 30.0)
         diffs.append(d)
+        walls.append((r1.wall_s, r2.wall_s))
         body.append([
             report_name, row, preset, _fmt_t(r2.t90_s).split(" [")[0],
             f"{_ratio(r1, 30.0):.2f}", f"{_ratio(r2, 30.0):.2f}", f"{d:+.2f}",
@@ -715,6 +717,10 @@ def cap_check_report(
         ])  # fmt: skip
     span = (f" The 30 s error / stay moves by {min(diffs):+.2f} to {max(diffs):+.2f} "
             f"(median {float(np.median(diffs)):+.2f})." if diffs else "")  # fmt: skip
+    if walls:
+        span += (f" A row took {min(w[0] for w in walls):.0f}-{max(w[0] for w in walls):.0f} s "
+                 f"on {a} and {min(w[1] for w in walls):.0f}-{max(w[1] for w in walls):.0f} s "
+                 f"on {b} (niced, one worker).")  # fmt: skip
     text = (
         "### What the flight cap changes\n\n"
         f"The rows of {', '.join(sorted({k.split('|', 1)[0] for _, k, _, _ in check}))} "
