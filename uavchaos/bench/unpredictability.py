@@ -647,8 +647,8 @@ def large_report(
     text = (
         "## The learned intruder on the 100 m and 200 m rows of baselines.md and thesis.md\n\n"
         "Each planner row of [baselines.md](baselines.md) and [thesis.md](thesis.md) on the "
-        "100 m and 200 m presets, with the sensor (*sensor*: 1 m, 4 m on the Table 3 rows "
-        "of 4 m), options and time cap its report runs (`bench.baselines.preset_specs`, "
+        "100 m and 200 m presets, with the sensor (*sensor*: 1 m, or 4 m where Table 3 "
+        "flies 4 m), options and time cap its report runs (`bench.baselines.preset_specs`, "
         "`bench.thesis.row_spec`: Table 3 uses hit threshold 100 beyond 50 m), the robot "
         "at 1 m/s. Same training (11..21) and held-out test seeds (1..10) as above. "
         f"**The intruder trains on, and is scored on, the first {observe_s:,.0f} s of each "
