@@ -399,3 +399,19 @@ def test_rest_unknown_query_and_slow_rates(tmp_path: Path) -> None:
         with c.websocket_connect(f"/v1/missions/{mid}/ws?limit=1&rate_wps=1e-9") as ws:
             assert json.loads(ws.receive_text())["status"] == 422
         assert c.get(f"{url}?from_seq=2&limit=1").status_code == 200  # declared ones pass
+
+
+def test_analyze_run_length_is_bounded(capsys: Any) -> None:
+    rc, _, err = cli(capsys, "analyze", "lyapunov", "--system", "lorenz", "--t-s", "1e12")
+    one_line_error(rc, err, "--t-s", "at most")  # it ran for ever
+
+
+def test_invalid_input_errors_survive_a_process_pool() -> None:
+    import pickle
+
+    from uavchaos.errors import UnknownSystemError
+
+    for exc in (InvalidInputError("planner.index", "bad"), UnknownSystemError("x", ["lorenz"])):
+        back = pickle.loads(pickle.dumps(exc))  # broke analyze race --jobs 2 before
+        assert type(back) is type(exc) and (back.field, back.reason) == (exc.field, exc.reason)
+        assert str(back) == str(exc)

@@ -20,6 +20,21 @@ class InvalidInputError(UavchaosError, ValueError):
         self.reason = reason
         super().__init__(f"{field}: {reason}")
 
+    def __reduce__(self) -> tuple[object, ...]:
+        # picklable with the subclasses' own __init__ signatures: an error raised in a
+        # worker process (analyze race --jobs, tune) reaches the parent as itself
+        # instead of breaking the process pool
+        return (_restore, (type(self), self.field, self.reason, dict(self.__dict__)))
+
+
+def _restore(
+    cls: type[InvalidInputError], field: str, reason: str, state: dict[str, object]
+) -> InvalidInputError:
+    exc = cls.__new__(cls)
+    InvalidInputError.__init__(exc, field, reason)
+    exc.__dict__.update(state)
+    return exc
+
 
 class UnknownSystemError(InvalidInputError):
     """A dynamical-system name that is not in the registry."""

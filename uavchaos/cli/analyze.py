@@ -104,6 +104,26 @@ def _sweep_values(args: argparse.Namespace) -> np.ndarray:
     return parameter_values(args.range[0], args.range[1], args.steps)
 
 
+#: the most integration steps (flows: t / dt; maps: iterations) one run may ask for:
+#: ~1e8 steps is minutes of compiled work; more never ends in practice
+MAX_RUN_STEPS = 100_000_000
+
+
+def _check_run_length(cls, args: argparse.Namespace) -> None:
+    """``--t-s`` / ``--transient-s`` within :data:`MAX_RUN_STEPS` steps of ``--dt-s``."""
+    dt = args.dt_s if cls.kind == "flow" else 1.0
+    if not (math.isfinite(dt) and dt > 0):
+        return  # the library names dt_s
+    for flag, value in (("--t-s", args.t_s), ("--transient-s", args.transient_s)):
+        if value is not None and math.isfinite(value) and value / dt > MAX_RUN_STEPS:
+            unit, hint = ("s", "raise --dt-s or shorten") if cls.kind == "flow" else ("", "shorten")
+            raise InvalidInputError(
+                flag,
+                f"{value:g} {unit or 'iterations'}: at most {MAX_RUN_STEPS:.0e} steps per run "
+                f"({hint} the run)",
+            )
+
+
 def _out_dir(path: Path) -> Path:
     """The ``--out`` directory, created and checked writable before any computation."""
     try:
@@ -129,6 +149,7 @@ def run_bifurcation(args: argparse.Namespace) -> int:
 
     cls = get_system(args.system)
     _check_param(cls, args.param)
+    _check_run_length(cls, args)
     values = _sweep_values(args)
     _out_dir(args.out)
     if not 1 <= args.coord <= cls.dim:
@@ -170,6 +191,7 @@ def run_lyapunov(args: argparse.Namespace) -> int:
     from uavchaos.analysis.lyapunov import largest_lyapunov, lyapunov_spectrum, lyapunov_sweep
 
     cls = get_system(args.system)
+    _check_run_length(cls, args)
     overrides = _overrides(args.set)
     params = cls.params_array(overrides)
     state0 = None
