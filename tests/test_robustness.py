@@ -415,3 +415,13 @@ def test_invalid_input_errors_survive_a_process_pool() -> None:
         back = pickle.loads(pickle.dumps(exc))  # broke analyze race --jobs 2 before
         assert type(back) is type(exc) and (back.field, back.reason) == (exc.field, exc.reason)
         assert str(back) == str(exc)
+
+
+def test_serve_unusable_db_is_one_line(tmp_path: Path, capsys: Any) -> None:
+    not_db = tmp_path / "plan.sqlite3"
+    not_db.write_text("not a database")
+    under_file = tmp_path / "file"
+    under_file.write_text("")
+    for db in (not_db, tmp_path, under_file / "x.sqlite3"):  # each was a traceback
+        rc, _, err = cli(capsys, "serve", "--db", str(db), "--port", "0")
+        one_line_error(rc, err, "--db")

@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import argparse
 import os
+from pathlib import Path
 
 from uavchaos.cli import CLIError
+from uavchaos.errors import InvalidInputError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -25,6 +27,27 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--log-level", default=None, help="uvicorn log level (info)")
     p.set_defaults(func=run)
+
+
+def _check_db_path(path: Path) -> None:
+    """Open the SQLite file as the store will (its directories made, service/db.py)
+    before the server starts: a path that cannot be opened is one line, exit 2, not
+    the app's start-up failing with a traceback."""
+    import sqlite3
+
+    if path.is_dir():
+        raise InvalidInputError("--db", f"{path} is a directory, not a SQLite file")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        con = sqlite3.connect(path)
+        try:
+            con.execute("PRAGMA schema_version").fetchone()
+        finally:
+            con.close()
+    except OSError as exc:
+        raise InvalidInputError("--db", f"cannot create {path}: {exc.strerror}") from None
+    except sqlite3.Error as exc:
+        raise InvalidInputError("--db", f"cannot open {path} as SQLite: {exc}") from None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -57,6 +80,7 @@ def run(args: argparse.Namespace) -> int:
         raise CLIError(f"{'.'.join(map(str, first['loc']))}: {first['msg']}") from None
     except ConfigurationError as exc:
         raise CLIError(str(exc)) from None
+    _check_db_path(Path(settings.db_path))
     os.environ.setdefault("PYTHONUNBUFFERED", "1")
     uvicorn.run(
         app,
