@@ -425,3 +425,13 @@ def test_serve_unusable_db_is_one_line(tmp_path: Path, capsys: Any) -> None:
     for db in (not_db, tmp_path, under_file / "x.sqlite3"):  # each was a traceback
         rc, _, err = cli(capsys, "serve", "--db", str(db), "--port", "0")
         one_line_error(rc, err, "--db")
+
+
+def test_websocket_unknown_query_is_an_error_event(tmp_path: Path) -> None:
+    with client(tmp_path) as c:
+        mid = c.post("/v1/missions", json=small_mission(stop={"max_time_s": 5.0})).json()["id"]
+        with c.websocket_connect(f"/v1/missions/{mid}/ws?from=3&limit=1") as ws:
+            msg = json.loads(ws.receive_text())
+        assert msg["event"] == "error" and msg["status"] == 422 and "'from'" in msg["detail"]
+        with c.websocket_connect(f"/v1/missions/{mid}/ws?from_seq=0&limit=1") as ws:
+            assert json.loads(ws.receive_text())["seq"] == 0

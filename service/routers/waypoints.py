@@ -274,6 +274,10 @@ async def vehicle_waypoints_ws(
     await _ws_stream(websocket, mission_id, vehicle, from_seq, limit, rate_wps)
 
 
+#: the query parameters of the WebSocket streams
+_WS_QUERY = frozenset({"from_seq", "limit", "rate_wps", "api_key"})
+
+
 async def _ws_stream(
     websocket: WebSocket,
     mission_id: str,
@@ -296,6 +300,10 @@ async def _ws_stream(
     owner = ws_owner(websocket)
     if owner is None:
         return await fail(401, "missing or unknown API key")
+    unknown = sorted(set(websocket.query_params) - _WS_QUERY)
+    if unknown:  # as on the HTTP routes (service/query.py): ?from=5 is not from_seq
+        known = ", ".join(sorted(_WS_QUERY))
+        return await fail(422, f"unknown query parameter {unknown[0]!r}; known: {known}")
     row = app.state.store.get(mission_id) if len(mission_id) == 32 else None
     if row is None or row.owner != owner:
         return await fail(404, f"no mission {mission_id}")
