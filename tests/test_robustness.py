@@ -435,3 +435,12 @@ def test_websocket_unknown_query_is_an_error_event(tmp_path: Path) -> None:
         assert msg["event"] == "error" and msg["status"] == 422 and "'from'" in msg["detail"]
         with c.websocket_connect(f"/v1/missions/{mid}/ws?from_seq=0&limit=1") as ws:
             assert json.loads(ws.receive_text())["seq"] == 0
+
+
+def test_flight_switches_are_json_booleans(tmp_path: Path) -> None:
+    with client(tmp_path) as c:
+        mid = c.post("/v1/missions", json=small_mission(stop={"max_time_s": 5.0})).json()["id"]
+        for key in ("velocity_feedforward", "autopilot_limits", "shared_link"):
+            body = {"connection": "udpin://127.0.0.1:1", key: "yes"}
+            r = c.post(f"/v1/missions/{mid}/flights", json=body)  # refused before any link
+            assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["body", key]

@@ -27,7 +27,7 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from fastapi import APIRouter, HTTPException, Path, Request
 from fastapi.concurrency import run_in_threadpool
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, StrictBool
 
 from service.deps import MissionRowDep, RegistryDep, SettingsDep
 from service.errors import LimitExceeded, responses
@@ -62,7 +62,7 @@ class FlightCreate(BaseModel):
     sysid_base: Annotated[int, Field(ge=1, le=255)] | None = Field(
         None, description="a fleet: vehicle k has system id sysid_base + k"
     )
-    shared_link: bool = Field(
+    shared_link: StrictBool = Field(
         False,
         description="a fleet: one connection carries every vehicle (told apart by sysids / "
         "sysid_base), e.g. sitl_mock --shared-link",
@@ -79,14 +79,14 @@ class FlightCreate(BaseModel):
     )
     link_timeout_s: Annotated[float, Field(gt=0.0, le=60.0)] = 3.0
     heartbeat_timeout_s: Annotated[float, Field(gt=0.0, le=120.0)] = 15.0
-    velocity_feedforward: bool = False
+    velocity_feedforward: StrictBool = False
     max_accel_mps2: Annotated[float, Field(gt=0.0, le=100.0, allow_inf_nan=False)] | None = Field(
         None, description="requested horizontal acceleration limit; default: the mission's"
     )
     max_jerk_mps3: Annotated[float, Field(gt=0.0, le=1000.0, allow_inf_nan=False)] | None = Field(
         None, description="requested jerk limit; default: the mission's"
     )
-    autopilot_limits: bool = Field(
+    autopilot_limits: StrictBool = Field(
         True,
         description="read MPC_ACC_HOR/MPC_XY_VEL_MAX/MPC_JERK_AUTO (PX4) or "
         "WPNAV_ACCEL/WPNAV_SPEED/PSC_JERK_XY (ArduPilot); the stricter limit is flown",
