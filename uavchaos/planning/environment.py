@@ -231,6 +231,8 @@ def _check_positions(coords: Any, depth: int, field_name: str) -> None:
     """GeoJSON nesting of ``coords`` (``depth`` list levels above the positions) and every
     position ``[x, y]`` (a third value, an altitude, is allowed and ignored) made of
     finite numbers: no strings, no booleans, no NaN/inf (RFC 7946, section 3.1.1)."""
+    if hasattr(coords, "tolist") and not isinstance(coords, numbers.Real):
+        coords = coords.tolist()  # a numpy array from a program, as shapely takes
     if coords is None or (isinstance(coords, list | tuple) and not coords):
         return  # validate_polygon says "no coordinates"
     if not isinstance(coords, list | tuple):
