@@ -195,6 +195,7 @@ def test_the_cap_check_compares_the_same_rows_on_two_observed_lengths():
         "| baselines.md | boustrophedon sweep | 100m-0obs | 25,000 | 0.25 | 0.50 | +0.25 |" in text
     )
     assert "moves by +0.25 to +0.25" in text
+    assert "A row took 50-50 s on the first 6,000 s and 50-50 s on whole flights" in text
     assert (
         "Not scored (did not fit in the run's time): baselines.md random walk (100m-0obs)" in text
     )
