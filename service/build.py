@@ -203,6 +203,16 @@ def _spec_polygons(
             if origin is None:
                 raise InvalidInputError("origin", "frame 'wgs84' needs an origin")
             gj = geojson_to_local(gj, origin, field)
+            try:
+                return polygons_from_geojson(gj, field)
+            except InvalidInputError as exc:
+                if "spans more than" not in exc.reason:
+                    raise
+                raise InvalidInputError(  # most often local metres sent as wgs84
+                    exc.field,
+                    f"{exc.reason} (frame 'wgs84' reads [lon, lat] degrees: local metres "
+                    "need frame 'ned')",
+                ) from None
         return polygons_from_geojson(gj, field)
     raise InvalidInputError(field, f"unsupported geometry kind {type(spec).__name__}")
 

@@ -444,3 +444,14 @@ def test_flight_switches_are_json_booleans(tmp_path: Path) -> None:
             body = {"connection": "udpin://127.0.0.1:1", key: "yes"}
             r = c.post(f"/v1/missions/{mid}/flights", json=body)  # refused before any link
             assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["body", key]
+
+
+def test_metres_sent_as_wgs84_hint_at_the_frame(tmp_path: Path) -> None:
+    from tests._service_fixtures import ORIGIN
+
+    body = small_mission(frame="wgs84", origin=ORIGIN, area={"kind": "polygon", "geojson": SQUARE})
+    with client(tmp_path) as c:
+        r = c.post("/v1/missions", json=body)
+    assert r.status_code == 422
+    detail = r.json()["detail"][0]
+    assert detail["loc"] == ["body", "area"] and "frame 'ned'" in detail["msg"]
