@@ -659,6 +659,20 @@ Why our numbers differ from the thesis' where they do:
 """
 
 
+def learned_pointer_standard() -> str:
+    """standard.md's pointer to the learned intruder's scores of its rows."""
+    from uavchaos.bench.unpredictability import FLIGHT_CAP_S
+
+    return (
+        "The single-flight observers above see one flight each. The learned intruder "
+        "(trained on other seeds of the same planner, the strongest observer we have) "
+        "scores these configurations in [unpredictability.md](unpredictability.md): "
+        "Table 3's standard rows and the Lorenz columns at 50 m on whole flights (second "
+        "table), Table 3's 100 m and 200 m rows, with their 1 m or 4 m sensor, on the first "
+        f"{FLIGHT_CAP_S:,.0f} s of each flight (third table).\n"
+    )
+
+
 def _panel(env_name: str, run: RunOut, title: str):
     from uavchaos.planning.environment import get_preset
     from uavchaos.plotting_planning import Panel
@@ -959,7 +973,7 @@ def run(args: argparse.Namespace) -> int:
         + unpred_line(t2_std_specs, results)
         + "\n\n## Where we differ by more than 2x\n\n"
         + ("\n".join(notes) if notes else "Nowhere: every median is within 2x of the thesis.")
-        + "\n\n" + WHY_STANDARD
+        + "\n\n" + WHY_STANDARD + "\n" + learned_pointer_standard()
     )  # fmt: skip
     (RESULTS_DIR / "standard.md").write_text(std_md)
     print(f"wrote {RESULTS_DIR / 'standard.md'}", flush=True)
