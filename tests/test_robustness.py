@@ -455,3 +455,20 @@ def test_metres_sent_as_wgs84_hint_at_the_frame(tmp_path: Path) -> None:
     assert r.status_code == 422
     detail = r.json()["detail"][0]
     assert detail["loc"] == ["body", "area"] and "frame 'ned'" in detail["msg"]
+
+
+def test_fly_samples_must_be_finite(tmp_path: Path) -> None:
+    from uavchaos.cli.fly import _read_samples
+
+    good = tmp_path / "good.ndjson"
+    good.write_text(
+        '{"t_s": 0, "north_m": 1, "east_m": 2, "down_m": -5}\n'
+        '{"t_s": 0.1, "north_m": 1, "east_m": 2, "down_m": -5, "vn_mps": 1, "ve_mps": 0,'
+        ' "an_mps2": 0, "ae_mps2": 0}\n'
+    )
+    plain, dynamic = list(_read_samples(good))
+    assert (plain.north_m, plain.east_m) == (1.0, 2.0) and dynamic.vn_mps == 1.0
+    bad = tmp_path / "bad.ndjson"
+    bad.write_text('{"t_s": 0, "north_m": NaN, "east_m": 2, "down_m": -5}\n')
+    with pytest.raises(InvalidInputError, match="record 1: values must be finite"):
+        list(_read_samples(bad))

@@ -226,14 +226,15 @@ def _read_samples(path: Path) -> Iterator[Any]:
                     float(row["down_m"]),
                 )
                 dyn = [row.get(k) for k in dyn_cols]
-                if all(v not in (None, "") for v in dyn):  # a multicopter plan's columns
-                    yield Sample(*base, *(float(v) for v in dyn))  # type: ignore[arg-type]
-                else:
-                    yield Sample(*base)
+                given = all(v not in (None, "") for v in dyn)  # a multicopter plan's columns
+                values = base + (tuple(float(v) for v in dyn) if given else ())  # type: ignore[arg-type]
             except (KeyError, TypeError, ValueError):
                 raise InvalidInputError(
                     "--samples", f"record {i + 1} needs t_s, north_m, east_m, down_m"
                 ) from None
+            if not all(map(math.isfinite, values)):
+                raise InvalidInputError("--samples", f"record {i + 1}: values must be finite")
+            yield Sample(*values)
 
     return gen()
 
