@@ -87,9 +87,11 @@ def test_plan_called_in_a_program_freezes_none_of_its_objects(capsys):
 
     from uavchaos.cli import main
 
+    # other in-process tests (fly, the service) freeze their start-up objects; those may
+    # die during the plan, so the count may fall, but a freeze by main would raise it
     frozen = gc.get_freeze_count()
     assert main(["plan", "--preset", "50m-0obs", "--quiet", "--max-time", "5"]) == 0
-    assert gc.isenabled() and gc.get_freeze_count() == frozen
+    assert gc.isenabled() and gc.get_freeze_count() <= frozen
     assert capsys.readouterr().out.startswith("arnold on 50m-0obs:")
 
 
