@@ -117,6 +117,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default="out/bench_cache/tuning_learned.pkl",
         help="the learned intruder's scores per (preset, configuration, seeds)",
     )
+    p.add_argument(
+        "--learned-flight-cap-s",
+        type=float,
+        default=None,
+        metavar="T",
+        help="with --learned-only: the intruder trains on and scores the first T s of each "
+        "flight (>= 600; as bench unpredictability's --flight-cap-s), t90 from the whole "
+        "flights; the cells are marked (c). Default: whole flights",
+    )
 
 
 # ------------------------------------------------------------------- configurations
@@ -302,6 +311,23 @@ def held_out(
 #: 1..K nor the held-out seeds 101.., which it is scored on)
 LEARNED_TRAIN_SEEDS = tuple(range(11, 22))
 LEARNED_ROWS = ("thesis", "chase", "rays", "tuned")
+#: a learned job: (preset, configuration JSON, training seeds, held-out seeds), and with
+#: ``--learned-flight-cap-s`` a fifth element, the observed first seconds of each flight
+LearnedJob = tuple[Any, ...]
+
+
+def check_learned_cap(cap_s: float | None) -> float | None:
+    """``--learned-flight-cap-s``: None (whole flights) or seconds >= bench
+    unpredictability's shortest observed flight (its ``--flight-cap-s`` rule)."""
+    from uavchaos.bench.unpredictability import MIN_FLIGHT_CAP_S
+    from uavchaos.errors import InvalidInputError
+
+    if cap_s is not None and not (math.isfinite(cap_s) and cap_s >= MIN_FLIGHT_CAP_S):
+        raise InvalidInputError(
+            "--learned-flight-cap-s",
+            f"must be a number of seconds >= {MIN_FLIGHT_CAP_S:g}, got {cap_s:g}",
+        )
+    return cap_s
 
 
 def _canonical(cfg: dict[str, Any]) -> str:
@@ -309,24 +335,43 @@ def _canonical(cfg: dict[str, Any]) -> str:
     return json.dumps(cfg, sort_keys=True, default=list)
 
 
-def learned_key(job: tuple[str, str, tuple[int, ...], tuple[int, ...]]) -> str:
+def learned_key(job: LearnedJob) -> str:
+    """The learned cache's key; a capped job's ends in ``|first T s`` (a whole-flight
+    job's key is the one it always was)."""
     import hashlib
 
-    preset, cfg, train, test = job
+    preset, cfg, train, test = job[:4]
     digest = hashlib.sha256(cfg.encode()).hexdigest()[:16]
-    return f"{preset}|{digest}|{train[0]}-{train[-1]}|{test[0]}-{test[-1]}"
+    key = f"{preset}|{digest}|{train[0]}-{train[-1]}|{test[0]}-{test[-1]}"
+    return key + (f"|first {job[4]:g} s" if len(job) > 4 else "")
 
 
-def learned_job(job: tuple[str, str, tuple[int, ...], tuple[int, ...]]) -> dict[str, Any]:
+def first_seconds(track: Any, cap_s: float | None) -> Any:
+    """The first ``cap_s`` s of a flight's track (all of it for None), by bench
+    unpredictability's rule for its 100 m and 200 m rows (its ``_observed``: the
+    samples at t <= cap_s), so the two benches cap a flight the same way."""
+    from types import SimpleNamespace
+
+    from uavchaos.bench.unpredictability import _observed
+
+    if cap_s is None:
+        return track
+    return _observed(SimpleNamespace(blocks=lambda: iter([track])), cap_s, whole=False)
+
+
+def learned_job(job: LearnedJob) -> dict[str, Any]:
     """One row's learned intruder (in a worker): the configuration flown to 90 % (the
     table's stop and cap) on the training and the held-out seeds, the intruder trained on
-    the first and scored on the second (``learned_intruder_score`` asserts the split).
-    Also returns the held-out times to 90 %, which must be the table's (the same plans)."""
+    the first and scored on the second (``learned_intruder_score`` asserts the split);
+    with a cap (``job[4]``), on the first ``job[4]`` s of each of those flights.
+    Also returns the held-out times to 90 % (from the whole flights), which must be the
+    table's (the same plans)."""
     from uavchaos.planning.intruder import Track, learned_intruder_score
     from uavchaos.planning.types import Sensor
     from uavchaos.tuning.objective import run_seed
 
-    preset, cfg_json, train, test = job
+    preset, cfg_json, train, test = job[:4]
+    cap_s = job[4] if len(job) > 4 else None
     t0 = time.perf_counter()
     prob = problem_for(preset, ("time", "learned"))  # "learned": the tracks come back
     cfg = json.loads(cfg_json)
@@ -335,9 +380,9 @@ def learned_job(job: tuple[str, str, tuple[int, ...], tuple[int, ...]]) -> dict[
         r = run_seed((prob, cfg, seed))
         if r.error or r.track is None:
             raise RuntimeError(f"{preset} seed {seed}: {r.error}")
-        tracks[seed], t90[seed] = r.track, r.t_target_s
+        tracks[seed], t90[seed] = first_seconds(Track(*r.track), cap_s), r.t_target_s
     score = learned_intruder_score(
-        lambda s: Track(*tracks[s]), prob.env, Sensor(**prob.sensor), train, test
+        lambda s: tracks[s], prob.env, Sensor(**prob.sensor), train, test
     )
     return {
         "score": score.as_dict(),
@@ -357,16 +402,18 @@ def learned_configs(results: dict[str, Any], preset: str) -> dict[str, dict[str,
 
 
 def learned_jobs(
-    results: dict[str, Any], presets: list[str], rows: list[str]
-) -> list[tuple[str, str, tuple[int, ...], tuple[int, ...]]]:
-    jobs = []
+    results: dict[str, Any], presets: list[str], rows: list[str], cap_s: float | None = None
+) -> list[LearnedJob]:
+    """The learned jobs of ``rows`` on ``presets``; with ``cap_s``, capped jobs."""
+    jobs: list[LearnedJob] = []
     for preset in presets:
         if preset not in results:
             continue
         test = tuple(range(101, 101 + len(results[preset]["held"]["tuned"]["times"])))
         cfgs = learned_configs(results, preset)
         for row in rows:
-            jobs.append((preset, _canonical(cfgs[row]), LEARNED_TRAIN_SEEDS, test))
+            job: LearnedJob = (preset, _canonical(cfgs[row]), LEARNED_TRAIN_SEEDS, test)
+            jobs.append(job if cap_s is None else (*job, float(cap_s)))
     return jobs
 
 
@@ -946,22 +993,35 @@ def _settings(cfg: dict[str, Any]) -> str:
     return ", ".join(parts)
 
 
+#: the mark of a cell scored on the first T s of each flight (``--learned-flight-cap-s``)
+CAPPED_MARK = " (c)"
+
+
 def _learned_cell(
     learned: dict[str, Any], results: dict[str, Any], preset: str, row: str
-) -> tuple[str, str | None]:
+) -> tuple[str, str | None, float | None]:
     """(the learned intruder's 30 s error / stay of a table cell or "-", a problem with
-    it: None, "missing", or "times differ" when its plans are not the table's)."""
+    it: None, "missing", or "times differ" when its plans are not the table's, and the
+    flight cap it was scored with: None for whole flights). A whole-flight score wins;
+    without one, the capped score with the longest cap is shown, marked."""
     if row not in results[preset]["held"]:
-        return "-", None
+        return "-", None, None
     (job,) = learned_jobs(results, [preset], [row])
-    got = learned.get(learned_key(job))
+    key = learned_key(job)
+    cap_s: float | None = None
+    got = learned.get(key)
     if got is None:
-        return "-", "missing"
+        caps = [float(k.removeprefix(key + "|first ").removesuffix(" s"))
+                for k in learned if k.startswith(key + "|first ")]  # fmt: skip
+        if not caps:
+            return "-", "missing", None
+        cap_s = max(caps)
+        got = learned[learned_key((*job, cap_s))]
     h30 = next(h for h in got["score"]["horizons"] if abs(h["horizon_s"] - 30.0) < 1e-9)
-    cell = f"{h30['error_over_stay']:.2f}"
+    cell = f"{h30['error_over_stay']:.2f}" + (CAPPED_MARK if cap_s is not None else "")
     if got["t90_s"] != results[preset]["held"][row]["times"]:
-        return cell + " (other plans)", "times differ"
-    return cell, None
+        return cell + " (other plans)", "times differ", cap_s
+    return cell, None, cap_s
 
 
 def _by_row(cells: list[str], presets: int) -> str:
@@ -1013,6 +1073,7 @@ def report(
     rows, settings_rows = [], []
     missing: list[str] = []
     differ: list[str] = []
+    capped: dict[float, list[str]] = {}
     met = 0
     for preset in PRESETS:
         r = results.get(preset)
@@ -1030,7 +1091,9 @@ def report(
         unsafe = sum(h[k]["unsafe"] for k in h)
         row = [preset, f"{r['sensing_m']:g}"]
         for k in ("thesis", *HAND_SET, "tuned"):
-            cell, problem = _learned_cell(learned, results, preset, k)
+            cell, problem, cap_s = _learned_cell(learned, results, preset, k)
+            if cap_s is not None:
+                capped.setdefault(cap_s, []).append(f"{preset} {k}")
             if problem == "missing":
                 missing.append(f"{preset} {k}")
             elif problem is not None:
@@ -1132,6 +1195,13 @@ def report(
                 if differ
                 else ""
             )
+            + "".join(
+                f" `{CAPPED_MARK.strip()}`: the learned intruder trained on and scored on the "
+                f"first {cap:,.0f} s of each flight (`--learned-flight-cap-s {cap:g}`, as bench "
+                "unpredictability's 100 m and 200 m rows; the times to 90 % are the whole "
+                f"flights'): {_by_row(cells, n)}."
+                for cap, cells in sorted(capped.items())
+            )
             + reuse,
             "### Tuned parameters",
             "`tuning value`: the tuned trial's median over the tuning seeds; `warm`: the "
@@ -1153,6 +1223,11 @@ def report(
 
 
 def run(args: argparse.Namespace) -> int:
+    from uavchaos.errors import InvalidInputError
+
+    check_learned_cap(args.learned_flight_cap_s)  # bad T: one line, exit 2, before any plan
+    if args.learned_flight_cap_s is not None and not args.learned_only:
+        raise InvalidInputError("--learned-flight-cap-s", "needs --learned-only")
     if args.speed_only:
         return _speed_only(args)
     if args.learned_only:
@@ -1239,7 +1314,7 @@ def _learned_only(args: argparse.Namespace) -> int:
     for r in rows:
         if r not in LEARNED_ROWS:
             raise InvalidInputError("--learned-rows", f"unknown {r!r}; one of {LEARNED_ROWS}")
-    jobs = learned_jobs(results, presets, rows)
+    jobs = learned_jobs(results, presets, rows, args.learned_flight_cap_s)
 
     def progress(job: tuple[Any, ...], got: dict[str, Any]) -> str:
         h = next(h for h in got["score"]["horizons"] if abs(h["horizon_s"] - 30.0) < 1e-9)
