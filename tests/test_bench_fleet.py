@@ -135,3 +135,25 @@ def test_the_fleet_frontier_puts_each_row_against_the_sweeps_time_and_observing_
         "| 200m-0obs | 2 | random walks | - | not reached | 0.600 |",
     ]
     assert (tmp_path / "fleet_frontier.png").stat().st_size > 0
+
+
+def test_bench_unpredictability_draws_the_fleet_frontier_from_the_fleet_cache(tmp_path):
+    import pickle
+
+    from uavchaos.bench import fleet as bf
+    from uavchaos.bench import unpredictability as bu
+
+    assert "Not drawn" in bu.fleet_section(tmp_path / "none.pkl", tmp_path)
+    scores = {"detection": {"60": {"mean": 0.5, "observing": 0.25}}}
+    runs = {
+        bf._key(("200m-0obs", p, 4, s, bf.WINDOW_S)): bf.FleetRun(
+            "200m-0obs", p, 4, s, t, scores, 0, None, True, 1, 1.0, 0.0
+        )
+        for p, t in (("sweeps", 400.0), ("rays partition", 420.0))
+        for s in range(1, 6)
+    }
+    cache = tmp_path / "fleet.pkl"
+    cache.write_bytes(pickle.dumps(runs))
+    md = bu.fleet_section(cache, tmp_path)
+    assert "for the rows of [fleet.md](fleet.md)" in md
+    assert "| 200m-0obs | 4 | rays partition | 420 | 1.05 | 0.250 |" in md

@@ -381,6 +381,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cache", default="out/bench_cache/unpredictability.pkl", help="'' off")
     p.add_argument("--no-run", action="store_true", help="report from the cache only")
     p.add_argument(
+        "--fleet-cache", default="out/bench_cache/fleet.pkl", metavar="FILE",
+        help="bench fleet's cache: its runs (never flown here) give the fleet frontier "
+        "section, time to 90 %% against the observing intruder's P_D ('' to leave it out)",
+    )  # fmt: skip
+    p.add_argument(
         "--no-cross",
         action="store_true",
         help="skip the rows of baselines.md / thesis.md that are none of the planners",
@@ -849,8 +854,30 @@ def run(args: argparse.Namespace) -> int:
         md += "\n" + large_report(rows, large, cross, cap)
     if check:
         md += "\n" + cap_check_report(rows, large, check, cap, cap2)
+    if args.fleet_cache:
+        md += fleet_section(Path(args.fleet_cache))
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(md)
     print(f"wrote {out}", flush=True)
     return 0
+
+
+def fleet_section(cache: Path, fig_dir: Path | None = None) -> str:
+    """Issue 14's frontier for fleets, from ``bench fleet``'s cached runs (its report's
+    fields, vehicle counts, rows and seeds; nothing is flown here)."""
+    from uavchaos.bench import fleet as bf
+
+    fields, counts, names = list(bf.FIELDS), list(bf.VEHICLES), bf.planners()
+    seeds = 5  # the fleet report's --seeds
+    jobs = [(f, p, n, s, bf.WINDOW_S) for f in fields for n in counts for p in names
+            for s in range(1, seeds + 1)]  # fmt: skip
+    results = bf.run_jobs(jobs, 1, cache, no_run=True) if cache.exists() else {}
+    if not results:
+        return (f"\n## The frontier for fleets\n\nNot drawn: no cached fleet runs in "
+                f"`{cache}` (run `uavchaos bench fleet` first).\n")  # fmt: skip
+    text = bf.frontier(results, fields, counts, names, fig_dir or RESULTS_DIR / "figures")
+    here = "for the rows of [fleet.md](fleet.md) (`uavchaos bench fleet`, seeds 1..5)"
+    return text.replace("for the fleet rows above", here, 1).replace(
+        " Same runs as the tables above.", "", 1
+    )
