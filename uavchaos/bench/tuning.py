@@ -13,8 +13,9 @@ from the two hand-set configurations below) and then flies three configurations 
 - the tuned profile (saved under ``docs/results/tuning_profiles/<preset>.json``).
 
 Reported: median [IQR] time to 90 % over the held-out seeds, the observers' 30 s error
-over the error of "stays where it is" beside it (the learned intruder of issue 14 is not
-in the library yet), the tuned profile against the chase, trials per second on 1 and 2
+over the error of "stays where it is" beside it, the learned intruder's of issue 14
+(``--learned-only``, after the study; ``--learned-flight-cap-s T``: on the first T s of
+each flight), the tuned profile against the chase, trials per second on 1 and 2
 workers, and the planner speed figures of issue 15 item 4.
 
 Sensor range per area (so that every grid has 50 x 50 cells and a plan takes about a
