@@ -66,6 +66,21 @@ class FreeSpace:
         return (self.edges, self.bucket_start, self.bucket_edges, self.bucket_meta)
 
 
+def free_region(env: Environment, boundary_offset_m: float, obstacle_clearance_m: float):
+    """The area eroded by the boundary offset, less the obstacles inflated by the
+    clearance (every connected part of it; shapely geometry)."""
+    region = env.area.buffer(-boundary_offset_m, join_style="mitre")
+    if env.obstacles:
+        inflated = unary_union(
+            [
+                o.buffer(obstacle_clearance_m, join_style="mitre", mitre_limit=2.0)
+                for o in env.obstacles
+            ]
+        )
+        region = region.difference(inflated)
+    return region
+
+
 def build_free_space(
     env: Environment,
     boundary_offset_m: float = 0.5,
@@ -81,15 +96,7 @@ def build_free_space(
             raise InvalidInputError(f"planner.{name}", "must be a finite number > 0")
     if not (math.isfinite(max_step_m) and max_step_m > 0):
         raise InvalidInputError("planner.max_step_m", "must be a finite number > 0")
-    region = env.area.buffer(-boundary_offset_m, join_style="mitre")
-    if env.obstacles:
-        inflated = unary_union(
-            [
-                o.buffer(obstacle_clearance_m, join_style="mitre", mitre_limit=2.0)
-                for o in env.obstacles
-            ]
-        )
-        region = region.difference(inflated)
+    region = free_region(env, boundary_offset_m, obstacle_clearance_m)
     if region.is_empty or region.area <= 0:
         if not env.obstacles:  # nothing but the area itself to blame
             raise InvalidInputError(

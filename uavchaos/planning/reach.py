@@ -24,7 +24,6 @@ from typing import Any
 import numpy as np
 import shapely
 from shapely.geometry import LineString, MultiPolygon, Point, Polygon
-from shapely.ops import unary_union
 
 from uavchaos.errors import InvalidInputError
 
@@ -32,15 +31,9 @@ from uavchaos.errors import InvalidInputError
 def free_parts(env: Any, boundary_offset_m: float, obstacle_clearance_m: float) -> int:
     """How many connected parts the free region (area eroded by the boundary offset minus
     the obstacles inflated by the clearance, as the planner builds it) has."""
-    region = env.area.buffer(-boundary_offset_m, join_style="mitre")
-    if env.obstacles:
-        inflated = unary_union(
-            [
-                o.buffer(obstacle_clearance_m, join_style="mitre", mitre_limit=2.0)
-                for o in env.obstacles
-            ]
-        )
-        region = region.difference(inflated)
+    from uavchaos.planning.freespace import free_region
+
+    region = free_region(env, boundary_offset_m, obstacle_clearance_m)
     if isinstance(region, MultiPolygon):
         return sum(1 for p in region.geoms if isinstance(p, Polygon) and p.area > 0)
     return 1
