@@ -28,8 +28,9 @@ from uavchaos.planning.environment import (
     get_preset,
     polygons_from_geojson,
 )
+from uavchaos.planning.freespace import build_free_space
 from uavchaos.planning.planner import PlannerConfig, make_planner
-from uavchaos.planning.reach import check_target_reachable, free_parts, reachable_cells
+from uavchaos.planning.reach import check_target_reachable, reachable_cells
 from uavchaos.planning.types import Sensor, StopCondition, Vehicle
 
 
@@ -251,7 +252,7 @@ def test_reachable_bound_is_above_what_a_long_plan_covers() -> None:
 
 @pytest.mark.parametrize("name", sorted(PRESETS))
 def test_presets_have_one_free_part(name: str) -> None:
-    assert free_parts(get_preset(name), 0.5, 0.5) == 1  # the check never refuses them
+    assert build_free_space(get_preset(name), 0.5, 0.5).parts == 1  # never refused
 
 
 # ---------------------------------------------------------------------------- CLI

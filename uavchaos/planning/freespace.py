@@ -55,6 +55,7 @@ class FreeSpace:
     bucket_meta: np.ndarray  # (5,) float64: x0, y0, size, nbx, nby
     max_step_m: float
     start_xy: tuple[float, float]  # nearest point of the free region to the start
+    parts: int = 1  # connected parts of the free region (the robot flies in one)
 
     @cached_property
     def bounds(self) -> tuple[float, float, float, float]:
@@ -64,21 +65,6 @@ class FreeSpace:
     @property
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         return (self.edges, self.bucket_start, self.bucket_edges, self.bucket_meta)
-
-
-def free_region(env: Environment, boundary_offset_m: float, obstacle_clearance_m: float):
-    """The area eroded by the boundary offset, less the obstacles inflated by the
-    clearance (every connected part of it; shapely geometry)."""
-    region = env.area.buffer(-boundary_offset_m, join_style="mitre")
-    if env.obstacles:
-        inflated = unary_union(
-            [
-                o.buffer(obstacle_clearance_m, join_style="mitre", mitre_limit=2.0)
-                for o in env.obstacles
-            ]
-        )
-        region = region.difference(inflated)
-    return region
 
 
 def build_free_space(
@@ -96,7 +82,15 @@ def build_free_space(
             raise InvalidInputError(f"planner.{name}", "must be a finite number > 0")
     if not (math.isfinite(max_step_m) and max_step_m > 0):
         raise InvalidInputError("planner.max_step_m", "must be a finite number > 0")
-    region = free_region(env, boundary_offset_m, obstacle_clearance_m)
+    region = env.area.buffer(-boundary_offset_m, join_style="mitre")
+    if env.obstacles:
+        inflated = unary_union(
+            [
+                o.buffer(obstacle_clearance_m, join_style="mitre", mitre_limit=2.0)
+                for o in env.obstacles
+            ]
+        )
+        region = region.difference(inflated)
     if region.is_empty or region.area <= 0:
         if not env.obstacles:  # nothing but the area itself to blame
             raise InvalidInputError(
@@ -126,7 +120,7 @@ def build_free_space(
             sxy = (q.x, q.y)
     edges = _ring_edges(comp)
     bstart, bidx, bmeta = _buckets(edges, comp.bounds, max_step_m)
-    return FreeSpace(comp, edges, bstart, bidx, bmeta, float(max_step_m), sxy)
+    return FreeSpace(comp, edges, bstart, bidx, bmeta, float(max_step_m), sxy, len(parts))
 
 
 def _ring_edges(poly: Polygon) -> np.ndarray:

@@ -13,7 +13,8 @@ refused: thesis model, every free cell within half a cell diagonal of the part o
 approach leg from the start; footprint model, every free cell whose centre is within the
 sensing range of them; both with one more cell (or step) of margin. It is computed only
 when the free region has more than one part (one shapely ``dwithin`` over the free cells'
-centres); otherwise the check costs the free region's buffer and difference once more.
+centres); otherwise it reads the part count the planner's free space already holds
+(``FreeSpace.parts``).
 """
 
 from __future__ import annotations
@@ -23,20 +24,9 @@ from typing import Any
 
 import numpy as np
 import shapely
-from shapely.geometry import LineString, MultiPolygon, Point, Polygon
+from shapely.geometry import LineString, Point
 
 from uavchaos.errors import InvalidInputError
-
-
-def free_parts(env: Any, boundary_offset_m: float, obstacle_clearance_m: float) -> int:
-    """How many connected parts the free region (area eroded by the boundary offset minus
-    the obstacles inflated by the clearance, as the planner builds it) has."""
-    from uavchaos.planning.freespace import free_region
-
-    region = free_region(env, boundary_offset_m, obstacle_clearance_m)
-    if isinstance(region, MultiPolygon):
-        return sum(1 for p in region.geoms if isinstance(p, Polygon) and p.area > 0)
-    return 1
 
 
 def reachable_cells(planner: Any) -> int:
@@ -69,8 +59,7 @@ def check_target_reachable(planner: Any) -> None:
     stop = planner.stop
     if stop.patrol or stop.max_time_s is not None or stop.target_coverage is None:
         return
-    config = planner.config
-    parts = free_parts(planner.env, config.boundary_offset_m, config.obstacle_clearance_m)
+    parts = planner.free_space.parts
     if parts < 2:
         return
     grid = planner.grid
