@@ -258,8 +258,6 @@ def plan_fleet(
         field = exc.field
         if field.endswith("fence_margin_m"):
             raise InvalidInputError("--fence-margin", exc.reason) from None
-        if field == "deconfliction.policy":
-            raise InvalidInputError("--deconfliction", exc.reason) from None
         raise InvalidInputError(f"{flag} {field}", exc.reason) from None
 
 

@@ -659,9 +659,7 @@ def build_fleet(args: argparse.Namespace):
             stop,
             **fleet_options,
         )
-    except InvalidInputError as exc:
-        if exc.field == "deconfliction.policy":  # not available with this --strategy
-            raise InvalidInputError("--deconfliction", exc.reason) from None
+    except InvalidInputError as exc:  # (the strategy's policies: fleet_planner_options)
         raise InvalidInputError(f"{flag} {exc.field}", exc.reason) from None
 
 
