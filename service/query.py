@@ -14,7 +14,9 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.routing import APIRoute
 from starlette.requests import HTTPConnection
 
-_known: dict[int, frozenset[str]] = {}
+#: the attribute a route keeps its declared query names in (routes define ``__eq__``, so
+#: they cannot key a dict, and an ``id`` could be reused by another app's route)
+_ATTR = "_uavchaos_query_names"
 
 
 def _query_names(dependant: Dependant) -> set[str]:
@@ -26,9 +28,10 @@ def _query_names(dependant: Dependant) -> set[str]:
 
 
 def _declared(route: APIRoute) -> frozenset[str]:
-    names = _known.get(id(route))
+    names = getattr(route, _ATTR, None)
     if names is None:
-        names = _known[id(route)] = frozenset(_query_names(route.dependant))
+        names = frozenset(_query_names(route.dependant))
+        setattr(route, _ATTR, names)
     return names
 
 
