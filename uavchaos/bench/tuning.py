@@ -348,16 +348,12 @@ def learned_key(job: LearnedJob) -> str:
 
 
 def first_seconds(track: Any, cap_s: float | None) -> Any:
-    """The first ``cap_s`` s of a flight's track (all of it for None), by bench
-    unpredictability's rule for its 100 m and 200 m rows (its ``_observed``: the
-    samples at t <= cap_s), so the two benches cap a flight the same way."""
-    from types import SimpleNamespace
-
-    from uavchaos.bench.unpredictability import _observed
-
+    """The first ``cap_s`` s of a flight's track (all of it for None): its samples at
+    t <= cap_s, the rule of bench unpredictability's 100 m and 200 m rows."""
     if cap_s is None:
         return track
-    return _observed(SimpleNamespace(blocks=lambda: iter([track])), cap_s, whole=False)
+    k = track.t_s <= cap_s
+    return type(track)(track.t_s[k], track.north_m[k], track.east_m[k])
 
 
 def learned_job(job: LearnedJob) -> dict[str, Any]:
