@@ -67,6 +67,7 @@ def _fleet_planner(inputs: Any) -> FleetPlanner:
             goal_radius_m=fleet.options.goal_radius_m,
             goal_rule=fleet.options.goal_rule,
             lane_windows=fleet.options.lane_windows,
+            lane_window_exponent=fleet.options.lane_window_exponent,
         )
     except InvalidInputError as exc:
         raise request_error(exc, fleet.start_fields) from None

@@ -12,6 +12,7 @@ from uavchaos.errors import InvalidInputError
 from uavchaos.planning.environment import get_preset
 from uavchaos.planning.fleet import FleetPlanner, VehicleSpec, spread_starts_ne
 from uavchaos.planning.fleet.planner import lane_block_steps
+from uavchaos.planning.options import FleetOptions, defaults
 from uavchaos.planning.planner import PlannerConfig
 from uavchaos.planning.types import Sensor, StopCondition, Vehicle
 
@@ -37,28 +38,49 @@ def _fleet(count: int, seed: int = 1, *, config: dict | None = None, **kw) -> Fl
     return FleetPlanner(env, specs, cfg, StopCondition(target_coverage=0.9), **kw)
 
 
-def test_lane_block_steps_follow_the_linear_size():
+def test_lane_block_steps_follow_the_part_s_share_to_the_exponent():
     assert lane_block_steps(301, 100.0, 100.0) == 301  # the whole area: the config's
     assert lane_block_steps(301, 120.0, 100.0) == 301  # never longer
-    assert lane_block_steps(1000, 25.0, 100.0) == 500  # a quarter of the area: half
-    assert lane_block_steps(301, 100.0 / 8, 100.0) == round(301 / math.sqrt(8))
+    # 0.5: the same multiple of the linear size (a quarter of the area: half)
+    assert lane_block_steps(1000, 25.0, 100.0, 0.5) == 500
+    assert lane_block_steps(301, 100.0 / 8, 100.0, 0.5) == round(301 / math.sqrt(8))
+    assert lane_block_steps(1000, 25.0, 100.0, 1.0) == 250  # 1: the same share of the lap
+    assert lane_block_steps(1000, 25.0, 100.0, 0.0) == 1000  # 0: the whole area's window
+    assert lane_block_steps(1000, 50.0, 100.0, 3.0) == 125
     assert lane_block_steps(5, 1e-6, 100.0) == 1  # at least one sample
+    # the default is the declared option's (the bench's choice, docs/fleet.md)
+    assert lane_block_steps(1000, 50.0, 100.0) == lane_block_steps(
+        1000, 50.0, 100.0, defaults(FleetOptions)["lane_window_exponent"]
+    )
 
 
 def test_partition_vehicles_get_their_part_s_window_shared_and_fixed_keep_it():
-    fp = _fleet(4)
-    area = fp.env.free_geometry.area
-    for lane, part in zip(fp.planners, fp.parts, strict=True):
-        share = part.area / area
-        assert 0.2 < share < 0.3  # about a quarter each
-        assert lane.config.block_steps == lane_block_steps(301, lane.env.free_geometry.area, area)
-        assert abs(lane.config.block_steps - 301 * math.sqrt(share)) <= 1
+    p = defaults(FleetOptions)["lane_window_exponent"]
+    for exponent, kw in (
+        (p, {}),
+        (0.5, {"lane_window_exponent": 0.5}),
+        (1.0, {"lane_window_exponent": 1.0}),
+    ):
+        fp = _fleet(4, **kw)
+        assert fp.lane_window_exponent == exponent
+        area = fp.env.free_geometry.area
+        for lane, part in zip(fp.planners, fp.parts, strict=True):
+            share = part.area / area
+            assert 0.2 < share < 0.3  # about a quarter each
+            assert lane.config.block_steps == lane_block_steps(
+                301, lane.env.free_geometry.area, area, exponent
+            )
+            assert abs(lane.config.block_steps - max(1.0, 301 * share**exponent)) <= 1
     assert [p.config.block_steps for p in _fleet(4, lane_windows="fixed").planners] == [301] * 4
     assert [p.config.block_steps for p in _fleet(3, strategy="shared").planners] == [301] * 3
     assert [p.config.block_steps for p in _fleet(1).planners] == [301]  # one vehicle: unchanged
     with pytest.raises(InvalidInputError) as e:
         _fleet(2, lane_windows="part")
     assert e.value.field == "fleet.lane_windows"
+    for bad in (-0.5, 4.5, "steep", math.nan):
+        with pytest.raises(InvalidInputError) as e:
+            _fleet(2, lane_window_exponent=bad)
+        assert e.value.field == "fleet.lane_window_exponent"
 
 
 def test_scaled_windows_reach_90_sooner_at_drone_speed():
@@ -75,6 +97,31 @@ def test_scaled_windows_reach_90_sooner_at_drone_speed():
             times[windows].append(fp.times_to_target[0.9])
     assert all(s < f for s, f in zip(times["scaled"], times["fixed"], strict=True))
     assert np.median(times["scaled"]) < 0.95 * np.median(times["fixed"])
+
+
+def test_the_default_exponent_hands_a_part_s_flow_over_sooner_and_reaches_90_sooner():
+    # docs/fleet.md "Where the fleet's time goes", docs/results/fleet_windows.md: at drone
+    # speed the chaotic flow in a small part is a slow coverer; with the bench's exponent
+    # (windows shrinking faster than the part) its vehicles hand over to the rays legs
+    # sooner than with the square root (p = 0.5), and the fleet reaches 90 % sooner, on
+    # every seed of 1..3 (4 vehicles, 50m-4obs, 5 m/s, the rays planner)
+    p = defaults(FleetOptions)["lane_window_exponent"]
+    assert p > 1.0
+    env = get_preset("50m-4obs")
+    vehicle = Vehicle(speed_mps=5.0, model="multicopter")
+    times: dict[float, list[float]] = {}
+    for exponent in (0.5, p):
+        times[exponent] = []
+        for seed in (1, 2, 3):
+            specs = [VehicleSpec(vehicle, Sensor(range_m=1.0), s)
+                     for s in spread_starts_ne(env, 4, 3.0)]  # fmt: skip
+            cfg = PlannerConfig(seed=seed, **RAYS)
+            fp = FleetPlanner(env, specs, cfg, StopCondition(target_coverage=0.9),
+                              lane_window_exponent=exponent)  # fmt: skip
+            for _ in fp.blocks():
+                pass
+            times[exponent].append(fp.times_to_target[0.9])
+    assert all(a < b for a, b in zip(times[p], times[0.5], strict=True)), times
 
 
 def test_cli_lane_windows_flag(capsys):
@@ -95,3 +142,16 @@ def test_cli_lane_windows_flag(capsys):
     assert main([*argv, "--lane-windows", "part"]) == 2
     err = capsys.readouterr().err
     assert "--lane-windows" in err and len(err.strip().splitlines()) == 1
+    # --lane-window-exponent: the declared option; reported, and it sets the windows
+    assert scaled["lane_window_exponent"] == defaults(FleetOptions)["lane_window_exponent"]
+    assert main([*argv, "--lane-window-exponent", "0.5"]) == 0
+    sqrt = json.loads(capsys.readouterr().out)
+    assert sqrt["lane_window_exponent"] == 0.5
+    assert all(
+        v["block_steps"] > w["block_steps"]
+        for v, w in zip(sqrt["vehicles"], scaled["vehicles"], strict=True)
+    )
+    for bad in ("5", "-1", "steep"):
+        assert main([*argv, "--lane-window-exponent", bad]) == 2
+        err = capsys.readouterr().err
+        assert "--lane-window-exponent" in err and len(err.strip().splitlines()) == 1

@@ -390,6 +390,7 @@ async def _fly(
     out = rep.summary()
     out["strategy"] = fp.strategy.name
     out["lane_windows"] = fp.lane_windows
+    out["lane_window_exponent"] = fp.lane_window_exponent
     out["deconfliction"] = {
         "policy": fp.deconfliction.policy,
         "separation_m": fp.deconfliction.separation_m,

@@ -579,10 +579,10 @@ def check_no_fleet_flags(args: argparse.Namespace) -> None:
 def fleet_planner_options(args: argparse.Namespace) -> dict[str, Any]:
     """The FleetPlanner's keyword options from the fleet flags (absent ones: the declared
     defaults): ``deconfliction`` (a Deconfliction), ``strategy``, ``goal_radius_m``,
-    ``goal_rule``, ``lane_windows``. A bad value is an InvalidInputError naming the flag;
-    so is a policy the strategy cannot guarantee (``--deconfliction horizontal`` with
-    ``--strategy shared``), refused here, before planning or connecting, as the
-    FleetPlanner refuses it."""
+    ``goal_rule``, ``lane_windows``, ``lane_window_exponent``. A bad value is an
+    InvalidInputError naming the flag; so is a policy the strategy cannot guarantee
+    (``--deconfliction horizontal`` with ``--strategy shared``), refused here, before
+    planning or connecting, as the FleetPlanner refuses it."""
     from uavchaos.planning.fleet import Deconfliction
     from uavchaos.planning.fleet.strategies import STRATEGIES
 
@@ -774,6 +774,7 @@ def run_fleet(args: argparse.Namespace) -> int:
         "environment": fleet.env.name,
         "strategy": fleet.strategy.name,
         "lane_windows": fleet.lane_windows,
+        "lane_window_exponent": fleet.lane_window_exponent,
         "fleet_size": fleet.size,
         "deconfliction": {
             "policy": fleet.deconfliction.policy,

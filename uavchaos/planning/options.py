@@ -345,6 +345,9 @@ class PatrolScoreOptions(Options):
 FLEET_STRATEGIES: tuple[str, ...] = ("partition", "shared")
 #: How a vehicle's planner window follows its region (``FleetOptions.lane_windows``).
 LANE_WINDOWS: tuple[str, ...] = ("scaled", "fixed")
+#: the default ``FleetOptions.lane_window_exponent``: the choice of ``uavchaos bench fleet
+#: --window-exponents`` (docs/results/fleet_windows.md)
+LANE_WINDOW_EXPONENT = 3.0
 
 
 class FleetOptions(Options):
@@ -372,9 +375,16 @@ class FleetOptions(Options):
     lane_windows: Choice(*LANE_WINDOWS) = option(
         "scaled",
         doc="partition: scaled gives each vehicle the planner window block_steps x "
-        "sqrt(part area / free area), the window that means the same time in a smaller "
-        "region (docs/fleet.md); fixed: every vehicle keeps planner.block_steps",
+        "(part area / free area) ^ lane_window_exponent (docs/fleet.md); fixed: every "
+        "vehicle keeps planner.block_steps",
     )
+    lane_window_exponent: Float = option(
+        LANE_WINDOW_EXPONENT, ge=0, le=4,
+        doc="partition, scaled windows: the exponent p of block_steps x (part area / free "
+        "area) ^ p; 0.5 keeps a window the same multiple of the region's linear size, 1 "
+        "the same share of its lap, larger hands a small part's chaotic flow over to the "
+        "techniques sooner (chosen by uavchaos bench fleet --window-exponents, docs/fleet.md)",
+    )  # fmt: skip
 
 
 class TechniqueOptions(Options):

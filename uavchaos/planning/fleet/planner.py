@@ -43,7 +43,7 @@ from uavchaos.planning.fleet.deconfliction import Deconfliction
 from uavchaos.planning.fleet.partition import EnvironmentPartition
 from uavchaos.planning.fleet.shared import GoalBoard, GoalGate, SharedMap, auto_goal_radius_m
 from uavchaos.planning.fleet.strategies import STRATEGIES, Strategy
-from uavchaos.planning.options import FleetOptions, defaults, validate
+from uavchaos.planning.options import LANE_WINDOW_EXPONENT, FleetOptions, defaults, validate
 from uavchaos.planning.planner import Planner, PlannerConfig, make_planner
 from uavchaos.planning.types import SampleBlock, Sensor, StopCondition, Vehicle
 
@@ -127,20 +127,28 @@ def default_partition_cell_m(env: Environment, sensors: Sequence[Sensor]) -> flo
     return max(finest, math.sqrt((maxx - minx) * (maxy - miny) / _PARTITION_CELLS))
 
 
-def lane_block_steps(block_steps: int, region_m2: float, area_m2: float) -> int:
+def lane_block_steps(
+    block_steps: int, region_m2: float, area_m2: float, exponent: float = LANE_WINDOW_EXPONENT
+) -> int:
     """The planner window (``block_steps``) of a vehicle flying a region of ``region_m2``
-    of an area whose free region is ``area_m2`` (``lane_windows="scaled"``).
+    of an area whose free region is ``area_m2`` (``lane_windows="scaled"``):
+    ``round(block_steps * (region_m2 / area_m2) ** exponent)``, at least 1, and
+    ``block_steps`` itself for the whole area (one vehicle).
 
     The techniques act between blocks; the zoning criterion (eq. 4.1) judges a flow over
-    one block. A block is a time window: in a region ``r`` times the area's linear size
-    the vehicle (same speed, same dynamics) crosses it ``1 / r`` times as often, so the
-    window that means "the flow still finds new cells" in the whole area is ``r`` times
-    shorter there: ``round(block_steps * sqrt(region_m2 / area_m2))``, at least 1, and
-    ``block_steps`` itself for the whole area (one vehicle). Measured in docs/fleet.md
-    ("Where the fleet's time goes")."""
+    one block, so the window sets how long a vehicle flies the chaotic flow before the
+    techniques take over. ``exponent`` 0.5 keeps the window the same multiple of the
+    region's linear size (a region ``r`` times the area's linear size is crossed ``1 / r``
+    times as often at the same speed); 1 keeps it the same share of the region's lap (a
+    lap takes time in proportion to the area); a larger one hands a small part's flow
+    over sooner still. The default (``FleetOptions.lane_window_exponent``) is the choice
+    of ``uavchaos bench fleet --window-exponents``; docs/fleet.md ("Where the fleet's time
+    goes") says why a multicopter's flow should be short in a small part."""
     if area_m2 <= 0 or region_m2 >= area_m2:
         return int(block_steps)
-    return max(1, round(int(block_steps) * math.sqrt(max(region_m2, 0.0) / area_m2)))
+    share = max(region_m2, 0.0) / area_m2
+    scale = math.sqrt(share) if exponent == 0.5 else share ** float(exponent)
+    return max(1, round(int(block_steps) * scale))
 
 
 def spread_starts_ne(env: Environment, count: int, margin_m: float) -> list[tuple[float, float]]:
@@ -256,7 +264,8 @@ class FleetPlanner:
     ``goal_rule`` (shared: ``"heading+sooner"`` or ``"heading"``, see
     :mod:`~uavchaos.planning.fleet.shared`);
     ``lane_windows``: ``"scaled"`` (default) gives a vehicle flying a part a planner
-    window (``block_steps``) scaled to the part's size, :func:`lane_block_steps`;
+    window (``block_steps``) scaled to the part's size, :func:`lane_block_steps` with
+    ``lane_window_exponent``;
     ``"fixed"`` keeps the config's for every vehicle (the shared strategy's vehicles fly
     the whole region and keep it either way).
     errors name ``fleet.<option>``; a deconfliction policy the strategy cannot guarantee
@@ -277,6 +286,7 @@ class FleetPlanner:
         goal_radius_m: float | str = _STRATEGY_DEFAULTS["goal_radius_m"],
         goal_rule: str = _STRATEGY_DEFAULTS["goal_rule"],
         lane_windows: str = _STRATEGY_DEFAULTS["lane_windows"],
+        lane_window_exponent: float = _STRATEGY_DEFAULTS["lane_window_exponent"],
         **darp_options: object,
     ) -> None:
         specs = list(vehicles)
@@ -318,6 +328,7 @@ class FleetPlanner:
                 "goal_radius_m": goal_radius_m,
                 "goal_rule": goal_rule,
                 "lane_windows": lane_windows,
+                "lane_window_exponent": lane_window_exponent,
             },
         )
         #: the strategy (``STRATEGIES[name]``): ``partition`` or ``shared``
@@ -377,12 +388,16 @@ class FleetPlanner:
         #: ``"scaled"`` (default): a vehicle flying a part has its planner window scaled to
         #: the part (:func:`lane_block_steps`); ``"fixed"``: every vehicle has the config's
         self.lane_windows = lane_windows = opts.lane_windows
+        #: the exponent of the scaled windows (:func:`lane_block_steps`)
+        self.lane_window_exponent = float(opts.lane_window_exponent)
         area_m2 = float(env.free_geometry.area)
         for k, s in enumerate(specs):
             part_env = layout.envs[k]
             steps = self.config.block_steps
             if lane_windows == "scaled" and not self.shared_map:
-                steps = lane_block_steps(steps, float(part_env.free_geometry.area), area_m2)
+                steps = lane_block_steps(
+                    steps, float(part_env.free_geometry.area), area_m2, self.lane_window_exponent
+                )
             cfg = dataclasses.replace(
                 self.config, seed=vehicle_seed(self.config.seed, k), block_steps=steps
             )
