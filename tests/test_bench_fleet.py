@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
+import math
+
 import numpy as np
 import pytest
 
@@ -30,7 +33,85 @@ def test_bench_fleet_smoke(tmp_path, monkeypatch, capsys):
     assert (tmp_path / "figures" / "fleet_t90.png").stat().st_size > 0
     assert (tmp_path / "figures" / "fleet_pd.png").stat().st_size > 0
     assert "| 50m-0obs | rays partition (fixed windows) | 2 |" in text
+    # the earlier window exponent's row, for the reader (the default is the bench's choice)
+    assert bench.default_exponent() != bench.EARLIER_EXPONENT
+    assert "| 50m-0obs | rays partition (windows p=0.5) | 2 |" in text
     assert "runs to do" in capsys.readouterr().out
+
+
+def test_rows_that_fly_one_fleet_are_one_run_and_old_cache_keys_keep_their_exponent(tmp_path):
+    import pickle
+
+    p = bench.default_exponent()
+    flown = bench.flown_job
+    job = ("f", "rays partition", 4, 1, 3600.0)
+    assert flown(job)[1] == f"rays partition (windows p={p:g})"
+    assert flown(("f", f"rays partition (windows p={p:g})", 4, 1, 3600.0)) == flown(job)
+    assert flown(("f", "rays partition (windows p=0.5)", 4, 1, 3600.0))[1] == (
+        "rays partition (windows p=0.5)"
+    )
+    # one vehicle flies the config's window whatever the row; shared keeps it too
+    for row in ("rays partition (fixed windows)", "rays partition (windows p=1)"):
+        assert flown(("f", row, 1, 1, 3600.0))[1] == "rays partition"
+    assert flown(("f", "rays shared", 8, 1, 3600.0))[1] == "rays shared"
+    assert bench.parse_planner("rays partition (windows p=1.5)") == ("rays", "partition", "scaled")
+    assert bench.row_exponent("rays partition (windows p=1.5)") == 1.5
+    assert bench.primary_names(["rays partition", "rays partition (windows p=0.5)"]) == [
+        "rays partition"
+    ]
+    # a cache written before the exponent was an option: its scaled partition runs at
+    # N > 1 flew the square root, and are served as that row, not as today's default
+    run = bench.FleetRun("f", "rays partition", 4, 1, 123.0, {}, 0, None, True, 1, 1.0, 0.0)
+    one = dataclasses.replace(run, vehicles=1, first_lap_s=400.0)
+    cache = tmp_path / "fleet.pkl"
+    cache.write_bytes(pickle.dumps({"f|rays partition|4|1|3600": run,
+                                    "f|rays partition|1|1|3600": one}))  # fmt: skip
+    jobs = [("f", "rays partition (windows p=0.5)", 4, 1, 3600.0),
+            ("f", "rays partition", 1, 1, 3600.0),
+            ("f", "rays partition (fixed windows)", 1, 1, 3600.0),
+            ("f", "rays partition", 4, 1, 3600.0)]  # fmt: skip
+    got = bench.run_jobs(jobs, 1, cache, no_run=True)
+    assert got[bench._key(jobs[0])].first_lap_s == 123.0
+    assert got[bench._key(jobs[0])].planner == "rays partition (windows p=0.5)"
+    assert bench._key(jobs[3]) not in got  # today's default was never flown
+    assert got[bench._key(jobs[1])].first_lap_s == got[bench._key(jobs[2])].first_lap_s == 400.0
+    assert "copy_of" not in got[bench._key(jobs[1])].extra  # counted once
+    assert "copy_of" in got[bench._key(jobs[2])].extra
+
+
+def test_bench_fleet_window_exponents_chooses_by_the_goal(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(bench, "FIELDS", {"50m-0obs": (5.0, "thesis")})
+    out = tmp_path / "w.md"
+    argv = ["bench", "fleet", "--window-exponents", "0.5,3", "--seeds", "1", "--fields",
+            "50m-0obs", "--vehicles", "1,2", "--workers", "1", "--cache", "", "--out",
+            str(out)]  # fmt: skip
+    assert main(argv) == 0
+    text = out.read_text()
+    assert "| 50m-0obs | 2 |" in text and "| p = 0.5 | p = 3 |" in text
+    assert "The bench's choice: **p = " in text
+    assert "Check: the shipped default planner" in text
+    for bad in (["--window-exponents", "5"], ["--window-exponents", "x"],
+                ["--window-exponents", "1", "--planners", "sweeps"]):  # fmt: skip
+        assert main(["bench", "fleet", "--cache", "", *bad]) == 2
+        err = capsys.readouterr().err
+        assert "--window-exponents" in err and len(err.strip().splitlines()) == 1
+
+
+def test_exponent_choice_goal_first_then_geometric_mean():
+    def run(name: str, n: int, t: float) -> bench.FleetRun:
+        return bench.FleetRun("f", name, n, 1, t, {}, 0, None, True, 1, 1.0, 0.0)
+
+    rs = [run("rays partition", 1, 800.0)]
+    # p = 1 meets the goal at N = 2 and 4 (goal 500 and 250 s); p = 2 is faster at N = 2
+    # but misses at N = 4; p = 3 meets both, slower than p = 1
+    for p, t2, t4 in ((1.0, 480.0, 240.0), (2.0, 420.0, 260.0), (3.0, 490.0, 245.0)):
+        rs += [run(f"rays partition (windows p={p:g})", 2, t2),
+               run(f"rays partition (windows p={p:g})", 4, t4)]  # fmt: skip
+    results = {str(k): r for k, r in enumerate(rs)}
+    table, choice = bench.exponent_choice(results, ["f"], [1, 2, 4], [1.0, 2.0, 3.0])
+    assert table[2.0][:2] == (1, 2) and table[1.0][:2] == (2, 2)
+    assert table[1.0][2] == pytest.approx(math.sqrt(2 * 480 / 800 * 4 * 240 / 800))
+    assert choice == 1.0
 
 
 def test_bench_fleet_bad_flags_exit_2(capsys):
@@ -146,7 +227,7 @@ def test_bench_unpredictability_draws_the_fleet_frontier_from_the_fleet_cache(tm
     assert "Not drawn" in bu.fleet_section(tmp_path / "none.pkl", tmp_path)
     scores = {"detection": {"60": {"mean": 0.5, "observing": 0.25}}}
     runs = {
-        bf._key(("200m-0obs", p, 4, s, bf.WINDOW_S)): bf.FleetRun(
+        bf._key(bf.flown_job(("200m-0obs", p, 4, s, bf.WINDOW_S))): bf.FleetRun(
             "200m-0obs", p, 4, s, t, scores, 0, None, True, 1, 1.0, 0.0
         )
         for p, t in (("sweeps", 400.0), ("rays partition", 420.0))

@@ -22,6 +22,7 @@ import argparse
 import dataclasses
 import math
 import pickle
+import re
 import time
 from collections.abc import Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -62,9 +63,22 @@ PRIMARY = "rays"
 VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
     # rays with rounded turns between legs (ray_fillet_m auto: docs/flight.md)
     "rounded": (CHAOTIC["rays"], {"ray_fillet_m": "auto"}),
+    # the shipped default planner (`unpredictability` high), checked by --window-exponents
+    "high": ("level high (rays; legs <= 10 s; picks >= 90 deg apart)", {}),
 }
+#: the family ``--window-exponents`` checks its choice on: the shipped default level
+SHIPPED = "high"
 #: suffix of a row whose vehicles keep the config's planner window (lane_windows="fixed")
 FIXED = " (fixed windows)"
+#: suffix of a row flown with scaled windows of its own exponent
+#: (``lane_window_exponent``), e.g. "rays partition (windows p=0.5)"; a row without it
+#: flies the library's default
+_EXPONENT = re.compile(r" \(windows p=([0-9]+(?:\.[0-9]+)?)\)$")
+#: the exponent of the fleet before ``bench fleet --window-exponents`` chose the default
+#: (the square root: docs/fleet.md); its row is kept for the reader
+EARLIER_EXPONENT = 0.5
+#: the exponents ``--window-exponents`` flies by default
+EXPONENTS = (0.0, 0.5, 1.0, 1.5, 2.0, 3.0)
 #: cached rows of the earlier report (chase, before the window scaling) under their names
 _RENAMED = {
     "chaotic partition": "chase partition (fixed windows)",
@@ -83,13 +97,36 @@ def strategies() -> list[str]:
     return list(STRATEGIES)
 
 
+def default_exponent() -> float:
+    """The library's ``FleetOptions.lane_window_exponent``."""
+    from uavchaos.planning.options import FleetOptions, defaults
+
+    return float(defaults(FleetOptions)["lane_window_exponent"])
+
+
+def exponent_row(p: float, strategy: str = "partition", family: str = PRIMARY) -> str:
+    """The row of ``family`` (default the primary) flown with window exponent ``p``."""
+    return f"{family} {strategy} (windows p={p:g})"
+
+
+def row_exponent(name: str) -> float:
+    """The ``lane_window_exponent`` a chaotic row flies: its own, else the default."""
+    m = _EXPONENT.search(name)
+    return float(m.group(1)) if m else default_exponent()
+
+
 def planners() -> list[str]:
-    """The rows: rays per strategy (judged), rays with fixed windows and chase per
-    strategy (for the reader: the shared strategy's vehicles fly the whole region and keep
-    the config's window anyway), then the baselines."""
+    """The rows: rays per strategy (judged), rays with the earlier window exponent
+    (:data:`EARLIER_EXPONENT`, when the default is another), rays with fixed windows and
+    chase per strategy (for the reader: the shared strategy's vehicles fly the whole region
+    and keep the config's window anyway), then the baselines."""
     scaled = [s for s in strategies() if s != "shared"]
+    earlier = [] if default_exponent() == EARLIER_EXPONENT else [
+        exponent_row(EARLIER_EXPONENT, s) for s in scaled
+    ]  # fmt: skip
     return [
         *(f"{PRIMARY} {s}" for s in strategies()),
+        *earlier,
         *(f"{PRIMARY} {s}{FIXED}" for s in scaled),
         *(f"chase {s}{FIXED if s in scaled else ''}" for s in strategies()),
         *BASELINES,
@@ -101,18 +138,40 @@ def parse_planner(name: str) -> tuple[str, str, str] | None:
     if name in BASELINES:
         return None
     family, _, rest = name.partition(" ")
-    windows = "fixed" if rest.endswith(FIXED) else "scaled"
-    return family, rest.removesuffix(FIXED), windows
+    if rest.endswith(FIXED):
+        return family, rest.removesuffix(FIXED), "fixed"
+    m = _EXPONENT.search(rest)
+    return family, rest if m is None else rest[: m.start()], "scaled"
 
 
 def primary_names(names: Sequence[str]) -> list[str]:
-    """The judged rows: the primary family with scaled windows, one per strategy."""
+    """The judged rows: the primary family with the default scaled windows, one per
+    strategy."""
     out = []
     for n in names:
         parsed = parse_planner(n)
-        if parsed is not None and parsed[0] == PRIMARY and parsed[2] == "scaled":
+        if (parsed is not None and parsed[0] == PRIMARY and parsed[2] == "scaled"
+                and _EXPONENT.search(n) is None):  # fmt: skip
             out.append(n)
     return out
+
+
+def flown_job(job: tuple[str, str, int, int, float]) -> tuple[str, str, int, int, float]:
+    """The run a job is, as cached: rows that fly the same fleet share it. One vehicle
+    flies the whole area with the config's window (every row of a family and strategy is
+    one run at N = 1); the shared strategy keeps the config's window; a scaled partition
+    row is named by its exponent (``rays partition`` is ``rays partition (windows p=X)``
+    for the default X)."""
+    f, name, n, seed, window = job
+    parsed = parse_planner(name)
+    if parsed is None:
+        return job
+    family, strategy, windows = parsed
+    if n == 1 or strategy == "shared":
+        return (f, f"{family} {strategy}", n, seed, window)
+    if windows == "fixed":
+        return job
+    return (f, f"{family} {strategy} (windows p={row_exponent(name):g})", n, seed, window)
 
 
 def strategy_of(name: str) -> str:
@@ -142,9 +201,11 @@ class FleetRun:
 def _setup(
     field_name: str, count: int, seed: int, strategy: str, cap_s: float | None,
     family: str = PRIMARY, lane_windows: str = "scaled", extra: dict[str, Any] | None = None,
+    lane_window_exponent: float | None = None,
 ):  # fmt: skip
     """The fleet planner of a run (a patrol bounded by ``cap_s``); ``extra``: technique
-    options added to the row's planner (``--diagnose ... --extra KEY=VALUE``)."""
+    options added to the row's planner (``--diagnose ... --extra KEY=VALUE``);
+    ``lane_window_exponent``: the scaled windows' exponent (None: the library's)."""
     from uavchaos.bench.flight import field_environment, planner_specs
     from uavchaos.planning.fleet import (
         FleetPlanner,
@@ -173,7 +234,10 @@ def _setup(
     starts = spread_starts_ne(env, count, margin_m)
     specs = [VehicleSpec(vehicle, sensor, s) for s in starts]
     stop = StopCondition(patrol=True, max_time_s=cap_s)
-    fp = FleetPlanner(env, specs, config, stop, strategy=strategy, lane_windows=lane_windows)
+    windows: dict[str, Any] = {"lane_windows": lane_windows}
+    if lane_window_exponent is not None:
+        windows["lane_window_exponent"] = lane_window_exponent
+    fp = FleetPlanner(env, specs, config, stop, strategy=strategy, **windows)
     return env, sensor, fp
 
 
@@ -302,7 +366,8 @@ def separation(
 
 def run_one(job: tuple[str, str, int, int, float]) -> FleetRun:
     """One (field, planner, N, seed): patrol until the window after the first lap is
-    scored (or the cap), with separation checked (runs in a worker)."""
+    scored (or the cap), with separation checked (runs in a worker). A window of 0: the
+    first lap only (``--window-exponents``), no patrol scores."""
     from uavchaos.planning.fleet import vehicle_seed
     from uavchaos.planning.patrol import PatrolScorer
 
@@ -312,10 +377,14 @@ def run_one(job: tuple[str, str, int, int, float]) -> FleetRun:
     parsed = parse_planner(planner)
     # the baselines fly the partition strategy's parts, starts and layers
     family, strategy, windows = parsed or (PRIMARY, "partition", "scaled")
-    env, sensor, fp = _setup(field_name, count, seed, strategy, cap, family, windows)
+    exponent = row_exponent(planner) if parsed is not None else None
+    env, sensor, fp = _setup(
+        field_name, count, seed, strategy, cap, family, windows, lane_window_exponent=exponent
+    )
+    first_lap_only = window_s == 0
     scorer = PatrolScorer(
         env, [s.sensor for s in fp.vehicles],
-        {"taus_s": TAUS_S, "first_lap_coverage": 0.9, "window_s": window_s},
+        {"taus_s": TAUS_S, "first_lap_coverage": 0.9, "window_s": window_s or 1.0},
     )  # fmt: skip
     blocks: Iterable[tuple[np.ndarray, ...]]
     if parsed is not None:
@@ -340,7 +409,7 @@ def run_one(job: tuple[str, str, int, int, float]) -> FleetRun:
         for c, arr in zip(cols, (t, veh, n, e, d), strict=True):
             c.append(arr[:taken])
         samples += taken
-        if scorer.complete:
+        if scorer.complete or (first_lap_only and scorer.first_lap_s is not None):
             break
     t, veh, n, e, d = (np.concatenate(c) for c in cols)
     tracks = [tuple(c[veh == k] for c in (t, n, e, d)) for k in range(fp.size)]
@@ -351,6 +420,7 @@ def run_one(job: tuple[str, str, int, int, float]) -> FleetRun:
         field_name, planner, count, seed, scorer.first_lap_s, scorer.scores().as_dict(), bad,
         closest, rule, samples, float(t[-1]) if t.size else 0.0, time.perf_counter() - wall,
         None if fp.partition is None else bool(fp.partition.partition.converged),
+        {} if exponent is None else {"lane_window_exponent": exponent},
     )  # fmt: skip
 
 
@@ -372,7 +442,9 @@ def diagnose_run(
     if parsed is None:
         raise ValueError(f"{planner!r} is not a chaotic row")
     family, strategy, windows = parsed
-    env, sensor, fp = _setup(field_name, count, seed, strategy, None, family, windows, extra)
+    env, sensor, fp = _setup(
+        field_name, count, seed, strategy, None, family, windows, extra, row_exponent(planner)
+    )
     phases: list[list[tuple[str, float]]] = [[] for _ in range(fp.size)]
     for lane in fp.lanes:
 
@@ -528,7 +600,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "first lap, s")  # fmt: skip
     p.add_argument("--cache", default="out/bench_cache/fleet.pkl", help="'' to disable")
     p.add_argument("--no-run", action="store_true", help="report from the cache only")
-    p.add_argument("--out", default=str(RESULTS_DIR / "fleet.md"), help="report file")
+    p.add_argument("--out", default=None, help="report file (default docs/results/fleet.md; "
+                   "with --window-exponents docs/results/fleet_windows.md)")  # fmt: skip
     p.add_argument("--extra", action="append", default=[], metavar="KEY=VALUE",
                    help="with --diagnose: a technique option added to every chaotic row's "
                    "planner (repeatable), e.g. ray_candidates=256")  # fmt: skip
@@ -536,10 +609,36 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="print where the chaotic rows' time goes, per vehicle, for these "
                    "(field, N) cases (seeds 1..--seeds; rows: --planners, default rays "
                    "partition and rays partition, fixed windows) instead of the bench")  # fmt: skip
+    p.add_argument("--window-exponents", default="", metavar="P,...",
+                   help="instead of the bench: the rays partition's first laps with each "
+                   "lane_window_exponent P (default list: "
+                   + ",".join(f"{e:g}" for e in EXPONENTS) + " with 'default'), the goal per "
+                   "exponent and the bench's choice of the default (docs/results/"
+                   "fleet_windows.md)")  # fmt: skip
 
 
 def _key(job: tuple[str, str, int, int, float]) -> str:
     return f"{job[0]}|{job[1]}|{job[2]}|{job[3]}|{job[4]:g}"
+
+
+def _migrate(done: dict[str, FleetRun]) -> None:
+    """Cached runs of earlier reports under the keys they are flown as now
+    (:func:`flown_job`): renamed rows (:data:`_RENAMED`), and scaled partition rows at
+    N > 1 cached before the window exponent was an option, which flew
+    :data:`EARLIER_EXPONENT`."""
+    for key in list(done):
+        f_, p_, n_, seed_, window_ = key.split("|")
+        name = _RENAMED.get(p_, p_)
+        parsed = parse_planner(name)
+        if (parsed is not None and int(n_) > 1 and parsed[1] != "shared"
+                and parsed[2] == "scaled" and _EXPONENT.search(name) is None):  # fmt: skip
+            name = exponent_row(EARLIER_EXPONENT, parsed[1], parsed[0])
+        job = flown_job((f_, name, int(n_), int(seed_), float(window_)))
+        new = _key(job)
+        if new != key and new not in done:
+            run = done.pop(key)
+            run.planner = job[1]
+            done[new] = run
 
 
 def run_jobs(
@@ -548,27 +647,20 @@ def run_jobs(
     cache: Path | None,
     no_run: bool = False,
 ) -> dict[str, FleetRun]:
+    """The runs of ``jobs`` (keyed by :func:`_key`, each with its row's name), flown or
+    from ``cache``: jobs that fly the same fleet (:func:`flown_job`) are one run, the
+    second and later marked ``copy_of`` (so a report counts each run once)."""
     done: dict[str, FleetRun] = {}
     if cache is not None and cache.exists():
         with open(cache, "rb") as fh:
             done = pickle.load(fh)
-        for key in list(done):  # the earlier report's rows under their current names
-            f_, p_, rest = key.split("|", 2)
-            if p_ in _RENAMED and f"{f_}|{_RENAMED[p_]}|{rest}" not in done:
-                run = done.pop(key)
-                run.planner = _RENAMED[p_]
-                done[f"{f_}|{_RENAMED[p_]}|{rest}"] = run
-    todo = [j for j in jobs if _key(j) not in done]
-    # one vehicle flies the whole area: its window is the config's either way, so a
-    # fixed-window row at N = 1 is the scaled row's run (copied, not flown again)
-    alias = {_key(j): _scaled_twin(j) for j in todo if j[2] == 1 and j[1].endswith(FIXED)}
-    todo = [j for j in todo if _key(j) not in alias]
-    todo += [t for t in {_key(t): t for t in alias.values()}.values()
-             if _key(t) not in done and t not in todo]  # fmt: skip
+        _migrate(done)
+    flown = {_key(j): flown_job(j) for j in jobs}
+    todo = list({_key(t): t for t in flown.values() if _key(t) not in done}.values())
     # the longest first (more vehicles, larger field), so the workers end together
     todo.sort(key=lambda j: (-j[2], j[0] != "field-500m"))
     if todo and not no_run:
-        print(f"fleet bench: {len(todo)} runs to do, {len(jobs) - len(todo)} cached", flush=True)
+        print(f"fleet bench: {len(todo)} runs to do, {len(flown) - len(todo)} cached", flush=True)
         ex = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
         mapped = ex.map(run_one, todo) if ex is not None else map(run_one, todo)
         try:
@@ -584,16 +676,19 @@ def run_jobs(
         finally:
             if ex is not None:
                 ex.shutdown()
-    for key, twin in alias.items():
-        if _key(twin) in done:
-            done[key] = dataclasses.replace(
-                done[_key(twin)], planner=key.split("|")[1], extra={"copy_of": _key(twin)}
-            )
-    return {_key(j): done[_key(j)] for j in jobs if _key(j) in done}
-
-
-def _scaled_twin(job: tuple[str, str, int, int, float]) -> tuple[str, str, int, int, float]:
-    return (job[0], job[1].removesuffix(FIXED), *job[2:])  # type: ignore[return-value]
+    out: dict[str, FleetRun] = {}
+    given: set[str] = set()
+    for j in jobs:
+        key, run_key = _key(j), _key(flown[_key(j)])
+        if run_key not in done or key in out:
+            continue
+        run = done[run_key]
+        extra = dict(run.extra)
+        if run_key in given:
+            extra["copy_of"] = run_key
+        given.add(run_key)
+        out[key] = dataclasses.replace(run, planner=j[1], extra=extra)
+    return out
 
 
 def _q(vals: Sequence[float | None], inf_missing: bool = True) -> tuple[float, float, float]:
@@ -741,9 +836,20 @@ def report(
         "(Arnold flow, straight legs along the best of 64 chaotic headings), one per vehicle, "
         "for every registered fleet strategy ("
         + ", ".join(f"`{s}`" for s in (strategy_of(p) for p in chaotic))
-        + "); each vehicle's planner window scaled to its part (`lane_windows='scaled'`, "
-        "docs/fleet.md). For the reader: *" + f"{PRIMARY} partition{FIXED}" + "*, the same "
-        "with every vehicle's window fixed (the fleet before that change), and *chase*, the "
+        + "); each vehicle's planner window scaled to its part (`lane_windows='scaled'`: "
+        f"`block_steps x (part area / free area) ^ {default_exponent():g}`, "
+        "`lane_window_exponent`, the choice of `bench fleet --window-exponents`, "
+        "[fleet_windows.md](fleet_windows.md); docs/fleet.md). For the reader: "
+        + (
+            f"*{exponent_row(EARLIER_EXPONENT)}*, the same with the earlier exponent "
+            f"{EARLIER_EXPONENT:g} (the window the same multiple of the part's linear size); "
+            if default_exponent() != EARLIER_EXPONENT
+            else ""
+        )
+        + "*"
+        + f"{PRIMARY} partition{FIXED}"
+        + "*, the same "
+        "with every vehicle's window fixed (the fleet before the scaling), and *chase*, the "
         f"earlier report's planner *{CHAOTIC['chase']}* (frontier chase, fixed windows; "
         "its field-500m rows flown again with the zoning criterion's footprint count). "
         "Baselines on the partition strategy's DARP parts, "
@@ -831,8 +937,7 @@ def report(
     if missed:
         summary.append(
             f"- Goal missed by the {PRIMARY} rows in: " + "; ".join(missed) + ". Why: docs/"
-            "fleet.md \"Where the fleet's time goes\" (a vehicle's legs in a part 1/N of the "
-            "area are shorter, and every leg starts and ends at rest)."
+            'fleet.md "Where the fleet\'s time goes" and "What is still missing".'
         )
     if choice is not None:
         from uavchaos.planning.options import FleetOptions, defaults
@@ -1002,7 +1107,8 @@ def frontier(results: dict[str, FleetRun], fields: Sequence[str], counts: Sequen
         vals = [v for v in vals if v is not None]
         return float(np.median(vals)) if vals else math.nan
 
-    shown = [n for n in names if "(fixed windows)" not in n]
+    # the rows kept for the reader (fixed windows, an earlier window exponent) left out
+    shown = [n for n in names if FIXED not in n and _EXPONENT.search(n) is None]
     rows, points = [], []
     for f in fields:
         for n in counts:
@@ -1057,6 +1163,165 @@ def frontier(results: dict[str, FleetRun], fields: Sequence[str], counts: Sequen
     )
 
 
+# --------------------------------------------------------------- window exponents
+def exponent_choice(
+    results: dict[str, FleetRun], fields: Sequence[str], counts: Sequence[int],
+    exponents: Sequence[float], family: str = PRIMARY,
+) -> tuple[dict[float, tuple[int, int, float]], float | None]:  # fmt: skip
+    """Per exponent: (goal met, cases, geometric mean of N T(N) / T(1) over the cases)
+    from the medians over seeds, N > 1; and the choice: the exponent meeting the goal
+    T(N) <= 1.25 T(1)/N in the most (field, N) cases, then the lowest geometric mean (a
+    case that never reaches 90 % counts as infinitely slow)."""
+
+    def med(f: str, name: str, n: int) -> float:
+        return _q([r.first_lap_s for r in results.values()
+                   if (r.field_name, r.planner, r.vehicles) == (f, name, n)])[0]  # fmt: skip
+
+    table: dict[float, tuple[int, int, float]] = {}
+    for p in exponents:
+        met = cases = 0
+        logs: list[float] = []
+        for f in fields:
+            t1 = med(f, f"{family} partition", 1)
+            for n in (c for c in counts if c > 1):
+                tn = med(f, exponent_row(p, family=family), n)
+                if not (math.isfinite(t1) and not math.isnan(tn)):
+                    continue
+                cases += 1
+                met += tn <= GOAL_FACTOR * t1 / n
+                logs.append(math.log(n * tn / t1) if math.isfinite(tn) else math.inf)
+        gm = math.exp(sum(logs) / len(logs)) if logs else math.nan
+        table[p] = (met, cases, gm)
+    ranked = [p for p in exponents if table[p][1]]
+    if not ranked:
+        return table, None
+    return table, min(ranked, key=lambda p: (-table[p][0], table[p][2], p))
+
+
+def _exponent_table(
+    results: dict[str, FleetRun], fields: Sequence[str], counts: Sequence[int],
+    exponents: Sequence[float], family: str,
+) -> str:  # fmt: skip
+    """Time to 90 % per (field, N) and exponent, with the goal, for ``family``."""
+
+    def runs(f: str, name: str, n: int) -> list[FleetRun]:
+        return [r for r in results.values()
+                if (r.field_name, r.planner, r.vehicles) == (f, name, n)]  # fmt: skip
+
+    rows = []
+    for f in fields:
+        t1 = _q([r.first_lap_s for r in runs(f, f"{family} partition", 1)])
+        if 1 in counts:
+            rows.append([f, 1, *([_fmt(t1)] * len(exponents)), "-"])
+        for n in (c for c in counts if c > 1):
+            goal = GOAL_FACTOR * t1[0] / n
+            cells = []
+            for p in exponents:
+                m = _q([r.first_lap_s for r in runs(f, exponent_row(p, family=family), n)])
+                mark = "" if math.isnan(m[0]) or math.isnan(goal) else (
+                    " met" if m[0] <= goal else " not met")  # fmt: skip
+                cells.append(_fmt(m) + mark)
+            rows.append([f, n, *cells, "-" if math.isnan(goal) else f"{goal:,.0f}"])
+    return md_table(["field", "N", *(f"p = {p:g}" for p in exponents),
+                     f"goal {GOAL_FACTOR:g} T(1)/N (s)"], rows)  # fmt: skip
+
+
+def exponent_report(
+    results: dict[str, FleetRun], seeds: int, fields: Sequence[str], counts: Sequence[int],
+    exponents: Sequence[float], elapsed_s: float,
+) -> str:  # fmt: skip
+    """The ``--window-exponents`` report (markdown): the primary family's time to 90 %
+    per exponent and the choice; then the shipped default level (:data:`SHIPPED`) at the
+    choice and at :data:`EARLIER_EXPONENT`, if flown."""
+    table, choice = exponent_choice(results, fields, counts, exponents)
+    shipped = default_exponent()
+    all_runs = [r for r in results.values() if "copy_of" not in r.extra]
+    cmd = (f"uavchaos bench fleet --window-exponents {','.join(f'{p:g}' for p in exponents)} "
+           f"--seeds {seeds} --fields {','.join(fields)} --vehicles "
+           f"{','.join(map(str, counts))}")  # fmt: skip
+    lines = [
+        "# Fleet windows: choosing `lane_window_exponent`",
+        "",
+        f"Machine: {machine_line()}. Command: `{cmd}` (the runs took "
+        f"{sum(r.wall_s for r in all_runs) / 60:.0f} worker-minutes; this report "
+        f"{elapsed_s:.0f} s). Seeds 1..{seeds}: medians and inter-quartile ranges [25 %, 75 %] "
+        "of the time to 90 % (the first lap, s); a run that does not reach 90 % counts as "
+        "infinitely slow.",
+        "",
+        f"The fleets of `uavchaos bench fleet` ([fleet.md](fleet.md)): N identical "
+        f"multicopters at {SPEED_MPS:g} m/s with PX4's limits, *{CHAOTIC[PRIMARY]}* in every "
+        "DARP part (the partition strategy), starts spread along the inset boundary, layers "
+        "5 m apart. Each vehicle's planner window is `block_steps x (part area / free area) "
+        "^ p` (`FleetOptions.lane_window_exponent`, docs/fleet.md): p = 0 is the whole "
+        "area's window, 0.5 the same multiple of the part's linear size (the fleet before "
+        "this report), 1 the same share of the part's lap. One vehicle keeps `block_steps` "
+        "whatever p, so T(1) is one run per field and seed. Only the first lap is flown.",
+        "",
+        "## Time to 90 % per exponent",
+        "",
+        f"Goal (issue 12): T(N) <= {GOAL_FACTOR:g} x T(1) / N.",
+        "",
+        _exponent_table(results, fields, counts, exponents, PRIMARY),
+        "",
+        "## The choice",
+        "",
+        "Rule: the exponent that meets the goal in the most (field, N > 1) cases; on a tie, "
+        "the lowest geometric mean of N T(N) / T(1) over the cases (1 would be a perfect "
+        "split of the work).",
+        "",
+        md_table(["p", "goal met", "geometric mean of N T(N) / T(1)"],
+                 [[f"{p:g}", f"{m} of {c}", f"{g:.3f}"] for p, (m, c, g) in table.items()]),
+        "",
+    ]  # fmt: skip
+    if choice is not None:
+        lines += [
+            f"The bench's choice: **p = {choice:g}**. The library's default "
+            f"(`FleetOptions.lane_window_exponent`) is **{shipped:g}**"
+            + ("." if choice == shipped else ": not the bench's choice."),
+            "",
+        ]
+        checked = sorted({EARLIER_EXPONENT, choice})
+        check, _ = exponent_choice(results, fields, counts, checked, SHIPPED)
+        if any(c for _, c, _ in check.values()):
+            lines += [
+                f"## Check: the shipped default planner (`unpredictability` {SHIPPED})",
+                "",
+                f"*{VARIANTS[SHIPPED][0]}* of `bench flight`, the planner `uavchaos plan` "
+                "flies by default, in the same fleets at the choice and at "
+                f"p = {EARLIER_EXPONENT:g}. Goal met: "
+                + "; ".join(f"p = {p:g} {m} of {c}" for p, (m, c, _) in check.items())
+                + ".",
+                "",
+                _exponent_table(results, fields, counts, checked, SHIPPED),
+                "",
+            ]
+    return "\n".join(lines)
+
+
+def _exponents(text: str) -> list[float]:
+    """The ``--window-exponents`` list, each checked as the option declares it."""
+    from uavchaos.cli import CLIError
+    from uavchaos.errors import InvalidInputError
+    from uavchaos.planning.options import FleetOptions, validate
+
+    if text == "default":
+        return list(EXPONENTS)
+    out: list[float] = []
+    for item in (t for t in text.split(",") if t):
+        try:
+            p = float(item)
+            validate(FleetOptions, {"lane_window_exponent": p})
+        except ValueError:
+            raise CLIError(f"--window-exponents: expected numbers, got {item!r}") from None
+        except InvalidInputError as exc:
+            raise CLIError(f"--window-exponents: {item}: {exc.reason}") from None
+        if p not in out:
+            out.append(p)
+    if not out:
+        raise CLIError("--window-exponents: expected a comma list of exponents, or default")
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
     from uavchaos.cli import CLIError
 
@@ -1077,10 +1342,38 @@ def run(args: argparse.Namespace) -> int:
         raise CLIError("--seeds: must be at least 1")
     if not (math.isfinite(args.window) and args.window > max(TAUS_S)):
         raise CLIError(f"--window: must be a number of seconds above {max(TAUS_S):g}")
+    if args.window_exponents:
+        if args.diagnose or args.extra or args.planners != "all":
+            raise CLIError("--window-exponents: not with --diagnose, --extra or --planners "
+                           "(it flies the rays partition rows)")  # fmt: skip
+        exponents = _exponents(args.window_exponents)
+        cache = Path(args.cache) if args.cache else None
+
+        def sweep(family: str, ps: Sequence[float]) -> dict[str, FleetRun]:
+            jobs = [(f, exponent_row(p, family=family) if n > 1 else f"{family} partition",
+                     n, s, 0.0) for f in fields for n in counts for p in ps
+                    for s in range(1, args.seeds + 1)]  # fmt: skip
+            return run_jobs(jobs, args.workers, cache, args.no_run)
+
+        results = sweep(PRIMARY, exponents)
+        _, choice = exponent_choice(results, fields, counts, exponents)
+        if choice is not None:  # the shipped default planner, at the choice and before
+            results.update(sweep(SHIPPED, sorted({EARLIER_EXPONENT, choice})))
+        md = exponent_report(results, args.seeds, fields, counts, exponents,
+                             time.perf_counter() - t0)  # fmt: skip
+        out = Path(args.out or RESULTS_DIR / "fleet_windows.md")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(md + "\n")
+        print(f"wrote {out}", flush=True)
+        return 0
     known = planners()
     names = known if args.planners == "all" else [p for p in args.planners.split(",") if p]
     variants = [f"{v} {s}" for v in VARIANTS for s in strategies()] if args.diagnose else []
     for name in names:
+        parsed = parse_planner(name)
+        if (args.diagnose and _EXPONENT.search(name) and parsed is not None
+                and parsed[0] in CHAOTIC and parsed[1] in strategies()):  # fmt: skip
+            continue  # a row of its own exponent, for --diagnose
         if name not in known and name not in variants:
             raise CLIError(
                 f"--planners: unknown planner {name!r}; one of {', '.join(known + variants)}"
@@ -1117,7 +1410,7 @@ def run(args: argparse.Namespace) -> int:
     cache = Path(args.cache) if args.cache else None
     results = run_jobs(jobs, args.workers, cache, args.no_run)
     md = report(results, args.seeds, fields, counts, names, args.window, time.perf_counter() - t0)
-    out = Path(args.out)
+    out = Path(args.out or RESULTS_DIR / "fleet.md")
     out.parent.mkdir(parents=True, exist_ok=True)
     if results:
         figs = figures(results, fields, counts, names, out.parent / "figures")
