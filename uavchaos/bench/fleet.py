@@ -937,7 +937,7 @@ def report(
     if missed:
         summary.append(
             f"- Goal missed by the {PRIMARY} rows in: " + "; ".join(missed) + ". Why: docs/"
-            'fleet.md "Where the fleet\'s time goes" and "What is still missing".'
+            'fleet.md "Where the fleet\'s time goes" and "Where issue 12 stands".'
         )
     if choice is not None:
         from uavchaos.planning.options import FleetOptions, defaults
@@ -949,7 +949,7 @@ def report(
             'the four-figure vote; see "Choosing the default strategy"). The library\'s default '
             f"(`FleetOptions.strategy`) is **{shipped}**"
             + ("." if picked == shipped else
-               ': not changed with this report (docs/fleet.md, "What is still missing").')
+               ': not changed with this report (docs/fleet.md, "Where issue 12 stands").')
         )  # fmt: skip
     at = lines.index("## Separation")
     lines[at:at] = [*summary, ""]
