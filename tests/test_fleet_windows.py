@@ -11,9 +11,10 @@ import pytest
 from uavchaos.errors import InvalidInputError
 from uavchaos.planning.environment import get_preset
 from uavchaos.planning.fleet import FleetPlanner, VehicleSpec, spread_starts_ne
-from uavchaos.planning.fleet.planner import lane_block_steps
+from uavchaos.planning.fleet.planner import lane_block_steps, window_exponent
 from uavchaos.planning.options import FleetOptions, defaults
 from uavchaos.planning.planner import PlannerConfig
+from uavchaos.planning.techniques import option_models, technique_names
 from uavchaos.planning.types import Sensor, StopCondition, Vehicle
 
 #: the fastest chaotic planner at drone speed (bench flight's "rays (1000 legs, 64 chaotic
@@ -48,14 +49,30 @@ def test_lane_block_steps_follow_the_part_s_share_to_the_exponent():
     assert lane_block_steps(1000, 25.0, 100.0, 0.0) == 1000  # 0: the whole area's window
     assert lane_block_steps(1000, 50.0, 100.0, 3.0) == 125
     assert lane_block_steps(5, 1e-6, 100.0) == 1  # at least one sample
-    # the default is the declared option's (the bench's choice, docs/fleet.md)
-    assert lane_block_steps(1000, 50.0, 100.0) == lane_block_steps(
-        1000, 50.0, 100.0, defaults(FleetOptions)["lane_window_exponent"]
-    )
+    # without an exponent: the square root, what a planner whose techniques declare none gets
+    assert lane_block_steps(1000, 50.0, 100.0) == lane_block_steps(1000, 50.0, 100.0, 0.5)
+
+
+@pytest.mark.parametrize("name", technique_names())
+def test_every_technique_declares_no_exponent_or_one_the_option_allows(name):
+    declared = option_models()[name].fleet_window_exponent
+    assert declared is None or 0.0 <= declared <= 4.0
+    auto = window_exponent("auto", (name,))
+    assert auto == (0.5 if declared is None else declared)
+
+
+def test_auto_exponent_is_the_smallest_the_techniques_declare():
+    assert defaults(FleetOptions)["lane_window_exponent"] == "auto"
+    assert window_exponent("auto", ("orientation", "rays")) == 3.0  # the bench's choice
+    for family in ("zoning", "frontier", "chase"):  # the flow covers between transits
+        assert window_exponent("auto", ("orientation", family)) == 0.5
+    assert window_exponent("auto", ("rays", "zoning")) == 0.5  # the safer of the two
+    assert window_exponent("auto", ()) == 0.5  # no technique: blocks only cut samples
+    assert window_exponent(1.5, ("rays",)) == 1.5  # a number is the number
 
 
 def test_partition_vehicles_get_their_part_s_window_shared_and_fixed_keep_it():
-    p = defaults(FleetOptions)["lane_window_exponent"]
+    p = window_exponent("auto", RAYS["techniques"])
     for exponent, kw in (
         (p, {}),
         (0.5, {"lane_window_exponent": 0.5}),
@@ -77,6 +94,7 @@ def test_partition_vehicles_get_their_part_s_window_shared_and_fixed_keep_it():
     with pytest.raises(InvalidInputError) as e:
         _fleet(2, lane_windows="part")
     assert e.value.field == "fleet.lane_windows"
+    assert _fleet(2, lane_window_exponent="auto").lane_window_exponent == 3.0
     for bad in (-0.5, 4.5, "steep", math.nan):
         with pytest.raises(InvalidInputError) as e:
             _fleet(2, lane_window_exponent=bad)
@@ -105,7 +123,7 @@ def test_the_default_exponent_hands_a_part_s_flow_over_sooner_and_reaches_90_soo
     # (windows shrinking faster than the part) its vehicles hand over to the rays legs
     # sooner than with the square root (p = 0.5), and the fleet reaches 90 % sooner, on
     # every seed of 1..3 (4 vehicles, 50m-4obs, 5 m/s, the rays planner)
-    p = defaults(FleetOptions)["lane_window_exponent"]
+    p = window_exponent("auto", RAYS["techniques"])
     assert p > 1.0
     env = get_preset("50m-4obs")
     vehicle = Vehicle(speed_mps=5.0, model="multicopter")
@@ -122,6 +140,23 @@ def test_the_default_exponent_hands_a_part_s_flow_over_sooner_and_reaches_90_soo
                 pass
             times[exponent].append(fp.times_to_target[0.9])
     assert all(a < b for a, b in zip(times[p], times[0.5], strict=True)), times
+
+
+def test_a_map_zoning_fleet_keeps_the_square_root_and_reaches_90():
+    # docs/fleet.md "the window exponent": the thesis' hybrid (orientation, zoning) hands
+    # the vehicle back to the flow after every transit, so its fleets keep the square root
+    # (a window of a few samples sends the vehicle from zone to zone without covering)
+    hybrid = {**RAYS, "techniques": ("orientation", "zoning")}
+    fp = _fleet(4, config=hybrid)
+    assert fp.lane_window_exponent == 0.5
+    area = fp.env.free_geometry.area
+    for lane in fp.planners:
+        assert lane.config.block_steps == lane_block_steps(
+            301, lane.env.free_geometry.area, area, 0.5
+        )
+    for _ in fp.blocks():
+        pass
+    assert 0.9 in fp.times_to_target
 
 
 def test_cli_lane_windows_flag(capsys):
@@ -142,14 +177,15 @@ def test_cli_lane_windows_flag(capsys):
     assert main([*argv, "--lane-windows", "part"]) == 2
     err = capsys.readouterr().err
     assert "--lane-windows" in err and len(err.strip().splitlines()) == 1
-    # --lane-window-exponent: the declared option; reported, and it sets the windows
-    assert scaled["lane_window_exponent"] == defaults(FleetOptions)["lane_window_exponent"]
-    assert main([*argv, "--lane-window-exponent", "0.5"]) == 0
-    sqrt = json.loads(capsys.readouterr().out)
-    assert sqrt["lane_window_exponent"] == 0.5
+    # --lane-window-exponent: the declared option; auto is the zoning technique's 0.5
+    # here; reported, and a number sets the windows
+    assert scaled["lane_window_exponent"] == 0.5
+    assert main([*argv, "--lane-window-exponent", "3"]) == 0
+    steep = json.loads(capsys.readouterr().out)
+    assert steep["lane_window_exponent"] == 3.0
     assert all(
-        v["block_steps"] > w["block_steps"]
-        for v, w in zip(sqrt["vehicles"], scaled["vehicles"], strict=True)
+        v["block_steps"] < w["block_steps"]
+        for v, w in zip(steep["vehicles"], scaled["vehicles"], strict=True)
     )
     for bad in ("5", "-1", "steep"):
         assert main([*argv, "--lane-window-exponent", bad]) == 2

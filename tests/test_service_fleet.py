@@ -22,7 +22,6 @@ from service.schemas import MissionCreate
 from tests._service_fixtures import ORIGIN, client, create, ndjson, ndjson_text, wait_finished
 from uavchaos.planning.coverage import CoverageGrid
 from uavchaos.planning.fleet import FleetPlanner
-from uavchaos.planning.options import FleetOptions, defaults
 from uavchaos.plotting import track_colours
 
 FIELD = {"kind": "rectangle", "width_east_m": 30.0, "height_north_m": 30.0}
@@ -371,7 +370,7 @@ def test_shared_strategy_mission(tmp_path):
             "goal_radius_m": "auto",
             "goal_rule": "heading",
             "lane_windows": "scaled",
-            "lane_window_exponent": defaults(FleetOptions)["lane_window_exponent"],
+            "lane_window_exponent": "auto",
         }
         whole = ndjson_text(c, m["id"])
         done = wait_finished(c, m["id"])

@@ -97,11 +97,21 @@ def strategies() -> list[str]:
     return list(STRATEGIES)
 
 
-def default_exponent() -> float:
-    """The library's ``FleetOptions.lane_window_exponent``."""
+def family_exponent(family: str = PRIMARY) -> float:
+    """The window exponent a row of ``family`` flies by default: the library's
+    ``lane_window_exponent`` (auto: the one its planner's techniques declare)."""
+    from uavchaos.bench.flight import planner_specs
+    from uavchaos.planning.fleet.planner import window_exponent
     from uavchaos.planning.options import FleetOptions, defaults
 
-    return float(defaults(FleetOptions)["lane_window_exponent"])
+    base = VARIANTS[family][0] if family in VARIANTS else CHAOTIC[family]
+    techniques = tuple(planner_specs()[base].get("techniques", ()))
+    return window_exponent(defaults(FleetOptions)["lane_window_exponent"], techniques)
+
+
+def default_exponent() -> float:
+    """The window exponent of the judged rows (the primary family's, by default)."""
+    return family_exponent(PRIMARY)
 
 
 def exponent_row(p: float, strategy: str = "partition", family: str = PRIMARY) -> str:
@@ -110,9 +120,9 @@ def exponent_row(p: float, strategy: str = "partition", family: str = PRIMARY) -
 
 
 def row_exponent(name: str) -> float:
-    """The ``lane_window_exponent`` a chaotic row flies: its own, else the default."""
+    """The ``lane_window_exponent`` a chaotic row flies: its own, else its family's."""
     m = _EXPONENT.search(name)
-    return float(m.group(1)) if m else default_exponent()
+    return float(m.group(1)) if m else family_exponent(name.partition(" ")[0])
 
 
 def planners() -> list[str]:
@@ -1275,9 +1285,10 @@ def exponent_report(
     ]  # fmt: skip
     if choice is not None:
         lines += [
-            f"The bench's choice: **p = {choice:g}**. The library's default "
-            f"(`FleetOptions.lane_window_exponent`) is **{shipped:g}**"
-            + ("." if choice == shipped else ": not the bench's choice."),
+            f"The bench's choice: **p = {choice:g}**. What these fleets fly by default "
+            "(`FleetOptions.lane_window_exponent` auto: the exponent the planner's "
+            f"techniques declare, here the rays technique's `fleet_window_exponent`) is "
+            f"**{shipped:g}**" + ("." if choice == shipped else ": not the bench's choice."),
             "",
         ]
         checked = sorted({EARLIER_EXPONENT, choice})

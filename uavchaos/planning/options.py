@@ -345,9 +345,10 @@ class PatrolScoreOptions(Options):
 FLEET_STRATEGIES: tuple[str, ...] = ("partition", "shared")
 #: How a vehicle's planner window follows its region (``FleetOptions.lane_windows``).
 LANE_WINDOWS: tuple[str, ...] = ("scaled", "fixed")
-#: the default ``FleetOptions.lane_window_exponent``: the choice of ``uavchaos bench fleet
-#: --window-exponents`` (docs/results/fleet_windows.md)
-LANE_WINDOW_EXPONENT = 3.0
+#: the scaled windows' exponent of a planner whose techniques declare none
+#: (``TechniqueOptions.fleet_window_exponent``): the square root, the first form of the
+#: scaling (docs/fleet.md)
+LANE_WINDOW_EXPONENT = 0.5
 
 
 class FleetOptions(Options):
@@ -378,12 +379,14 @@ class FleetOptions(Options):
         "(part area / free area) ^ lane_window_exponent (docs/fleet.md); fixed: every "
         "vehicle keeps planner.block_steps",
     )
-    lane_window_exponent: Float = option(
-        LANE_WINDOW_EXPONENT, ge=0, le=4,
+    lane_window_exponent: Literal["auto"] | Annotated[Float, Field(ge=0, le=4)] = option(
+        "auto", accepts='"auto" or a number in [0, 4]',
         doc="partition, scaled windows: the exponent p of block_steps x (part area / free "
         "area) ^ p; 0.5 keeps a window the same multiple of the region's linear size, 1 "
         "the same share of its lap, larger hands a small part's chaotic flow over to the "
-        "techniques sooner (chosen by uavchaos bench fleet --window-exponents, docs/fleet.md)",
+        "techniques sooner; auto: the smallest the planner's techniques declare (rays 3, "
+        "the choice of uavchaos bench fleet --window-exponents; the map-zoning family "
+        "0.5), else 0.5 (docs/fleet.md)",
     )  # fmt: skip
 
 
@@ -392,6 +395,10 @@ class TechniqueOptions(Options):
     (``--extra KEY=VALUE`` on the command line, ``planner.extra`` in the REST API)."""
 
     section: ClassVar[str] = "planner.extra"
+    #: the exponent of a fleet's scaled planner windows this technique wants
+    #: (``FleetOptions.lane_window_exponent`` auto takes the smallest the planner's
+    #: techniques declare); None: no preference (docs/fleet.md, "the window exponent")
+    fleet_window_exponent: ClassVar[float | None] = None
 
     @classmethod
     def from_extra(cls, extra: Mapping[str, Any]) -> TechniqueOptions:

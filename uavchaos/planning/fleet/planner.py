@@ -56,6 +56,7 @@ __all__ = [
     "reachable_fraction",
     "spread_starts_ne",
     "vehicle_seed",
+    "window_exponent",
 ]
 
 _DYNAMIC = ("vn_mps", "ve_mps", "an_mps2", "ae_mps2")
@@ -141,14 +142,36 @@ def lane_block_steps(
     region's linear size (a region ``r`` times the area's linear size is crossed ``1 / r``
     times as often at the same speed); 1 keeps it the same share of the region's lap (a
     lap takes time in proportion to the area); a larger one hands a small part's flow
-    over sooner still. The default (``FleetOptions.lane_window_exponent``) is the choice
-    of ``uavchaos bench fleet --window-exponents``; docs/fleet.md ("Where the fleet's time
-    goes") says why a multicopter's flow should be short in a small part."""
+    over sooner still. A fleet's exponent is ``FleetOptions.lane_window_exponent``, by
+    default the one its techniques declare (:func:`window_exponent`); docs/fleet.md
+    ("Where the fleet's time goes") says why."""
     if area_m2 <= 0 or region_m2 >= area_m2:
         return int(block_steps)
     share = max(region_m2, 0.0) / area_m2
     scale = math.sqrt(share) if exponent == 0.5 else share ** float(exponent)
     return max(1, round(int(block_steps) * scale))
+
+
+def window_exponent(option: float | str, techniques: Sequence[str]) -> float:
+    """The scaled windows' exponent of a fleet whose planner has ``techniques``: the
+    option's number, or for ``"auto"`` the smallest ``fleet_window_exponent`` the
+    techniques' option models declare (rays 3: its covering legs follow the flow, which
+    should be short in a small part; the map-zoning family 0.5: the flow covers between
+    transits, and a short window sends the vehicle from zone to zone), else
+    :data:`~uavchaos.planning.options.LANE_WINDOW_EXPONENT` (0.5)."""
+    if option != "auto":
+        return float(option)
+    declared: list[float] = []
+    if techniques:
+        from uavchaos.planning.techniques import option_models
+
+        models = option_models()
+        for name in techniques:
+            model = models.get(name)
+            value = None if model is None else model.fleet_window_exponent
+            if value is not None:
+                declared.append(float(value))
+    return min(declared) if declared else LANE_WINDOW_EXPONENT
 
 
 def spread_starts_ne(env: Environment, count: int, margin_m: float) -> list[tuple[float, float]]:
@@ -286,7 +309,7 @@ class FleetPlanner:
         goal_radius_m: float | str = _STRATEGY_DEFAULTS["goal_radius_m"],
         goal_rule: str = _STRATEGY_DEFAULTS["goal_rule"],
         lane_windows: str = _STRATEGY_DEFAULTS["lane_windows"],
-        lane_window_exponent: float = _STRATEGY_DEFAULTS["lane_window_exponent"],
+        lane_window_exponent: float | str = _STRATEGY_DEFAULTS["lane_window_exponent"],
         **darp_options: object,
     ) -> None:
         specs = list(vehicles)
@@ -388,8 +411,11 @@ class FleetPlanner:
         #: ``"scaled"`` (default): a vehicle flying a part has its planner window scaled to
         #: the part (:func:`lane_block_steps`); ``"fixed"``: every vehicle has the config's
         self.lane_windows = lane_windows = opts.lane_windows
-        #: the exponent of the scaled windows (:func:`lane_block_steps`)
-        self.lane_window_exponent = float(opts.lane_window_exponent)
+        #: the exponent of the scaled windows (:func:`lane_block_steps`): the option's, or
+        #: for auto the one the planner's techniques declare (:func:`window_exponent`)
+        self.lane_window_exponent = window_exponent(
+            opts.lane_window_exponent, self.config.techniques
+        )
         area_m2 = float(env.free_geometry.area)
         for k, s in enumerate(specs):
             part_env = layout.envs[k]

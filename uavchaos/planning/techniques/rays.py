@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Generator, Iterator
-from typing import Annotated, Literal
+from typing import Annotated, ClassVar, Literal
 
 import numpy as np
 from numba import njit
@@ -63,6 +63,11 @@ MIN_FILLET_RADIUS_M = 0.25
 
 class _RayFields(ZoningOptions):
     """Options of ``rays`` (its fallback transit takes the zoning/chase options)."""
+
+    #: a fleet's scaled windows: the choice of ``uavchaos bench fleet --window-exponents``
+    #: (docs/results/fleet_windows.md). Up to ``ray_chain`` covering legs follow a leave,
+    #: so in a small part the flow, slow for a multicopter there, should hand over soon
+    fleet_window_exponent: ClassVar[float | None] = 3.0
 
     ray_chain: Int = option(1000, ge=1, le=100_000, doc="ray legs chained per leave")
     ray_candidates: Int = option(64, ge=1, le=4096, doc="chaotic headings tried per leg")

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Generator, Iterator
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, ClassVar, Literal
 
 import numpy as np
 import shapely
@@ -36,6 +36,11 @@ from uavchaos.planning.types import SampleBlock
 
 class ZoningOptions(TechniqueOptions):
     """Options of ``zoning`` (and, with other defaults, ``frontier`` and ``chase``)."""
+
+    #: a fleet's scaled windows: the square root. After each transit (or chain) the flow
+    #: covers again, and a short window makes eq. 4.1 send the vehicle from zone to zone
+    #: without covering (docs/fleet.md, "the window exponent")
+    fleet_window_exponent: ClassVar[float | None] = 0.5
 
     hit_threshold_step: Int = option(
         10, ge=0, le=100_000, doc="th grows by this when every zone failed (Sec. 5.2.2)"
