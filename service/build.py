@@ -37,8 +37,7 @@ from uavchaos.planning.environment import (
 from uavchaos.planning.fleet import (
     Deconfliction,
     VehicleSpec,
-    default_partition_cell_m,
-    spread_starts_ne,
+    fleet_starts_ne,
 )
 from uavchaos.planning.fleet.specs import vehicle_specs
 from uavchaos.planning.geodesy import Origin
@@ -340,19 +339,17 @@ def _fleet_inputs(
             at_start = k == 0 and req.start is not None  # the mission's start
             fields.append("start" if at_start else None)
         items.append(item)
-    starts = None
-    if not all("start_ne" in i for i in items):
-        # the CLI's rule (uavchaos/cli/plan.py build_fleet): the spread ring is inset by
-        # the boundary offset or 1.5 partition cells, so a spread start's cell is free
-        margin_m = max(config.boundary_offset_m, 1.5 * default_partition_cell_m(env, [sensor]))
-        starts = spread_starts_ne(env, len(items), margin_m)
-    specs = vehicle_specs(items, vehicle, sensor, starts)
     dc = req.deconfliction
     deconfliction = (
         Deconfliction()
         if dc is None
         else Deconfliction(dc.policy, dc.separation_m, dc.vertical_separation_m)
     )
+    starts = None
+    if not all("start_ne" in i for i in items):
+        # the CLI's rule (uavchaos/cli/plan.py build_fleet, fleet_starts_ne)
+        starts = fleet_starts_ne(env, len(items), config, [sensor], deconfliction.separation_m)
+    specs = vehicle_specs(items, vehicle, sensor, starts)
     options = validate(FleetOptions, _fields(req.fleet, FleetOptions) if req.fleet else {})
     return FleetInputs(tuple(specs), deconfliction, options, tuple(fields))
 

@@ -218,10 +218,10 @@ def _setup(
     ``lane_window_exponent``: the scaled windows' exponent (None: the library's)."""
     from uavchaos.bench.flight import field_environment, planner_specs
     from uavchaos.planning.fleet import (
+        Deconfliction,
         FleetPlanner,
         VehicleSpec,
-        default_partition_cell_m,
-        spread_starts_ne,
+        fleet_starts_ne,
     )
     from uavchaos.planning.planner import PlannerConfig
     from uavchaos.planning.types import Sensor, StopCondition, Vehicle
@@ -240,8 +240,7 @@ def _setup(
         spec["extra"] = {**spec.get("extra", {}), **extra}
     spec["techniques"] = tuple(spec.get("techniques", ()))
     config = PlannerConfig(seed=seed, **spec)
-    margin_m = max(config.boundary_offset_m, 1.5 * default_partition_cell_m(env, [sensor]))
-    starts = spread_starts_ne(env, count, margin_m)
+    starts = fleet_starts_ne(env, count, config, [sensor], Deconfliction().separation_m)
     specs = [VehicleSpec(vehicle, sensor, s) for s in starts]
     stop = StopCondition(patrol=True, max_time_s=cap_s)
     windows: dict[str, Any] = {"lane_windows": lane_windows}

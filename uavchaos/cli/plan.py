@@ -625,8 +625,7 @@ def build_fleet(args: argparse.Namespace):
         MAX_VEHICLES,
         FleetPlanner,
         VehicleSpec,
-        default_partition_cell_m,
-        spread_starts_ne,
+        fleet_starts_ne,
     )
     from uavchaos.planning.fleet.specs import vehicle_specs
 
@@ -648,9 +647,8 @@ def build_fleet(args: argparse.Namespace):
         count = len(items) if isinstance(items, list) else 0
         starts = None
         if count and not all(isinstance(i, dict) and "start_ne" in i for i in items):
-            cell_m = default_partition_cell_m(env, [sensor])
-            margin_m = max(config.boundary_offset_m, 1.5 * cell_m)
-            starts = spread_starts_ne(env, min(count, MAX_VEHICLES), margin_m)
+            separation_m = fleet_options["deconfliction"].separation_m
+            starts = fleet_starts_ne(env, min(count, MAX_VEHICLES), config, [sensor], separation_m)
         specs = vehicle_specs(items, vehicle, sensor, starts)
         return FleetPlanner(
             env,
@@ -660,7 +658,16 @@ def build_fleet(args: argparse.Namespace):
             **fleet_options,
         )
     except InvalidInputError as exc:  # (the strategy's policies: fleet_planner_options)
-        raise InvalidInputError(f"{flag} {exc.field}", exc.reason) from None
+        reason = exc.reason
+        spread = [
+            k for k, i in enumerate(items) if not (isinstance(i, dict) and "start_ne" in i)
+        ] if starts is not None else []  # fmt: skip
+        if any(exc.field.startswith(f"vehicles[{k}].start") for k in spread):
+            reason += (
+                f"; the starts {flag} left open were spread over the area: {count} vehicles "
+                "may be more than it can separate (use fewer, or give their start_ne)"
+            )
+        raise InvalidInputError(f"{flag} {exc.field}", reason) from None
 
 
 def _open_fleet_writer(path: Path, dynamic: bool):

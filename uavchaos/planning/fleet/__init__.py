@@ -22,6 +22,8 @@ from uavchaos.planning.fleet.planner import (
     FleetPlanner,
     VehicleSpec,
     default_partition_cell_m,
+    fleet_starts_ne,
+    interior_starts_ne,
     spread_starts_ne,
     vehicle_seed,
 )
@@ -45,6 +47,8 @@ __all__ = [
     "darp_partition",
     "default_partition_cell_m",
     "partition_environment",
+    "fleet_starts_ne",
+    "interior_starts_ne",
     "spread_starts_ne",
     "vehicle_seed",
 ]

@@ -33,7 +33,16 @@ The loop stops when every part is 4-connected and every ``|k_i - t_i| <= max(tol
 n_free, 1)`` (one cell always allowed: targets are not whole numbers), or after
 ``max_iter`` assignments; then ``converged`` is False and the last assignment is returned
 as it is (every free cell still assigned exactly once; ``connected`` and
-``max_imbalance`` say what is wrong). Nothing is raised for a non-convergence.
+``max_imbalance`` say what is wrong). Nothing is raised for a non-convergence. With
+``repair=True`` (ours, not the paper's) a non-converged assignment is then made connected:
+each vehicle keeps the component of its part that holds its start, and the stray cells go
+to the parts that reach them first through stray cells (a multi-source breadth-first
+growth, 4-connected), so every part is connected and ``repaired`` says the balance may be
+off by more than the tolerance.
+
+``fixed`` (ours, not the paper's) gives cells that always belong to a vehicle, like its
+start cell: the fleet fixes a disc around each start so that no other part comes within
+the separation of it (the take-off and landing rule, docs/fleet.md).
 
 Cost: two multi-source Dijkstra runs (scipy, C code) per disconnected vehicle and
 iteration, plus N connected-component labellings per iteration; see docs/fleet.md for
@@ -76,6 +85,8 @@ class Partition:
     iterations: int
     converged: bool
     max_imbalance: float
+    #: a non-converged assignment made connected afterwards (``repair=True``)
+    repaired: bool = False
 
     @property
     def n_vehicles(self) -> int:
@@ -198,6 +209,8 @@ def darp_partition(
     connectivity_gain: float = 0.01,
     geodesic_correction: bool = True,
     seed: int | None = None,
+    fixed: Sequence[np.ndarray] | None = None,
+    repair: bool = False,
 ) -> Partition:
     """Split the free cells of ``free`` (shape (nx, ny), True = free) among the vehicles.
 
@@ -209,7 +222,10 @@ def darp_partition(
     measures its distances ``d_R``, ``d_Q`` in straight lines (Euclidean distance
     transform, several times faster, blind to obstacles; the assignment distance ``D_i``
     stays geodesic and connectivity is still checked through free cells); ``seed`` seeds
-    the tie-breaking perturbation (None = 0: the result is always deterministic).
+    the tie-breaking perturbation (None = 0: the result is always deterministic);
+    ``fixed[k]`` (grid-shaped bool masks, optional) cells always given to vehicle ``k``
+    (free cells only; no cell fixed twice); ``repair`` makes a non-converged assignment
+    connected (module doc).
 
     Raises :class:`InvalidInputError` for a start outside the grid, on a non-free cell or
     shared by two vehicles (field ``vehicles[k].start``), for more vehicles than free
@@ -226,6 +242,7 @@ def darp_partition(
     graph, index = free_graph(grid)
     start_nodes = np.array([index[c] for c in cells], dtype=np.int64)
     labels = np.full(grid.shape, -1, dtype=np.int64)
+    fixed_nodes = _fixed_nodes(fixed, grid, cells, index)
 
     dist = dijkstra(graph, indices=start_nodes)  # (n, n_free), inf when unreachable
     reachable = np.isfinite(dist).any(axis=0)
@@ -255,6 +272,8 @@ def darp_partition(
     for it in range(1, max_iter + 1):  # noqa: B007 (it is reported)
         e = (m[:, None] * corr) * dist * noise
         owner = np.argmin(e, axis=0)
+        for i, nodes in fixed_nodes:
+            owner[nodes] = i
         owner[start_nodes] = np.arange(n)
         labels[grid] = owner[index[grid]]
         k = np.bincount(owner, minlength=n).astype(float)
@@ -284,6 +303,12 @@ def darp_partition(
             lo, hi = float(raw.min()), float(raw.max())
             norm = (raw - lo) / (hi - lo) if hi > lo else np.zeros_like(raw)
             corr[i] *= (1.0 - cc) + 2.0 * cc * norm
+    repaired = False
+    if repair and not converged:
+        labels = _repair(labels, cells)
+        k = np.array([np.count_nonzero(labels == i) for i in range(n)], dtype=float)
+        connected = [True] * n
+        repaired = True
     imbalance = float(np.max(np.abs(k - target)) / n_free)
     return Partition(
         labels=labels,
@@ -293,4 +318,67 @@ def darp_partition(
         iterations=it,
         converged=converged,
         max_imbalance=imbalance,
+        repaired=repaired,
     )
+
+
+def _fixed_nodes(
+    fixed: Sequence[np.ndarray] | None, grid: np.ndarray, cells: Sequence[tuple[int, int]],
+    index: np.ndarray,
+) -> list[tuple[int, np.ndarray]]:  # fmt: skip
+    """(vehicle, graph nodes) of the ``fixed`` masks, checked."""
+    if fixed is None:
+        return []
+    if len(fixed) != len(cells):
+        raise InvalidInputError(
+            "fixed", f"need one mask per vehicle ({len(cells)}), got {len(fixed)}"
+        )
+    taken = np.full(grid.shape, -1, dtype=np.int64)
+    out = []
+    for k, mask in enumerate(fixed):
+        m = np.asarray(mask, dtype=bool)
+        if m.shape != grid.shape:
+            raise InvalidInputError("fixed", f"mask {k} has shape {m.shape}, not {grid.shape}")
+        m = m & grid
+        clash = m & (taken >= 0)
+        if clash.any():
+            j = int(taken[clash][0])
+            raise InvalidInputError(
+                f"vehicles[{k}].start", f"its fixed cells overlap vehicles[{j}]'s"
+            )
+        taken[m] = k
+        out.append((k, index[m]))
+    for k, (i, j) in enumerate(cells):
+        if taken[i, j] >= 0 and taken[i, j] != k:
+            raise InvalidInputError(
+                f"vehicles[{k}].start", f"its cell is fixed to vehicles[{int(taken[i, j])}]"
+            )
+    return out
+
+
+def _repair(labels: np.ndarray, cells: Sequence[tuple[int, int]]) -> np.ndarray:
+    """``labels`` with every part connected (module doc): each vehicle keeps the
+    4-connected component of its part holding its start; the other cells are grown into
+    from the kept parts, one 4-neighbour ring at a time (lower vehicle first on a tie)."""
+    out = labels.copy()
+    for k, (i, j) in enumerate(cells):
+        comp, _ = ndimage.label(labels == k, structure=_FOUR)
+        out[(labels == k) & (comp != comp[i, j])] = -2
+    nx, ny = out.shape
+    while True:
+        todo = out == -2
+        if not todo.any():
+            return out
+        grown = np.full(out.shape, -1, dtype=np.int64)
+        # neighbours' labels, the lowest non-negative one per cell
+        for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            nb = np.full(out.shape, -1, dtype=np.int64)
+            src = out[max(di, 0) : nx + min(di, 0), max(dj, 0) : ny + min(dj, 0)]
+            nb[max(-di, 0) : nx + min(-di, 0), max(-dj, 0) : ny + min(-dj, 0)] = src
+            better = (nb >= 0) & ((grown < 0) | (nb < grown))
+            grown[better] = nb[better]
+        take = todo & (grown >= 0)
+        if not take.any():  # cells no part reaches (cannot happen on a start's component)
+            out[todo] = -1
+            return out
+        out[take] = grown[take]

@@ -93,6 +93,17 @@ def _ne_point(start_ne: tuple[float, float]) -> Point:
     return Point(start_ne[1], start_ne[0])  # x = east_m, y = north_m
 
 
+def layer_starts_ok(
+    parts: Sequence[Any], starts_ne: Sequence[tuple[float, float]], separation_m: float
+) -> bool:
+    """Whether :func:`check_layer_starts` would pass."""
+    try:
+        check_layer_starts(parts, starts_ne, separation_m)
+    except InvalidInputError:
+        return False
+    return True
+
+
 def check_layer_starts(
     parts: Sequence[Any], starts_ne: Sequence[tuple[float, float]], separation_m: float
 ) -> None:

@@ -120,6 +120,37 @@ def _cells_union(mask: np.ndarray, origin_en: tuple[float, float], cell_m: float
     return unary_union(boxes)
 
 
+def _start_discs(
+    keep: np.ndarray, origin_en: tuple[float, float], cell_m: float,
+    starts_ne: Sequence[tuple[float, float]], radius_m: float,
+) -> list[np.ndarray]:  # fmt: skip
+    """Per start, the cells of ``keep`` closer than ``radius_m`` to it (cell squares)."""
+    nx, ny = keep.shape
+    cx = origin_en[0] + (np.arange(nx) + 0.5) * cell_m
+    cy = origin_en[1] + (np.arange(ny) + 0.5) * cell_m
+    gx, gy = np.meshgrid(cx, cy, indexing="ij")
+    half = cell_m / 2
+    masks = []
+    taken = np.full(keep.shape, -1, dtype=np.int64)
+    for k, (north, east) in enumerate(starts_ne):
+        dx = np.maximum(np.abs(gx - east) - half, 0.0)
+        dy = np.maximum(np.abs(gy - north) - half, 0.0)
+        mask = keep & (np.hypot(dx, dy) < radius_m)
+        clash = mask & (taken >= 0)
+        if clash.any():
+            j = int(taken[clash][0])
+            d = math.dist(starts_ne[k], starts_ne[j])
+            raise InvalidInputError(
+                f"vehicles[{k}].start_ne",
+                f"{d:.3g} m from vehicle {j}'s start: with altitude layers the vertical "
+                f"take-off and landing need {radius_m:g} m around each start, clear of the "
+                "other parts (move the start, use fewer vehicles, or lower separation_m)",
+            )
+        taken[mask] = k
+        masks.append(mask)
+    return masks
+
+
 def partition_environment(
     env: Environment,
     starts_ne: Sequence[tuple[float, float]],
@@ -127,6 +158,7 @@ def partition_environment(
     cell_m: float,
     *,
     min_free_fraction: float = 0.5,
+    start_discs_m: float | None = None,
     **darp_options: Any,
 ) -> EnvironmentPartition:
     """Split ``env``'s free area among vehicles starting at ``starts_ne`` (north_m, east_m).
@@ -134,6 +166,9 @@ def partition_environment(
     ``shares`` are the vehicles' fractions of the area (speed x swath, normalised to sum
     1); ``cell_m`` the grid's cell side in metres; ``darp_options`` go to
     :func:`darp_partition` (``max_iter``, ``tolerance``, ``seed``, ...).
+    ``start_discs_m``: every free cell closer than this to a start is fixed to that
+    vehicle (DARP's ``fixed``), so no other part comes that close to it; two starts whose
+    discs share a cell raise (field ``vehicles[k].start_ne``).
     """
     if not (isinstance(cell_m, int | float) and math.isfinite(cell_m) and cell_m > 0):
         raise InvalidInputError("cell_m", f"must be a finite number > 0, got {cell_m!r}")
@@ -170,6 +205,8 @@ def partition_environment(
     comp, _ = ndimage.label(free, structure=_FOUR)
     keep = np.isin(comp, [comp[c] for c in cells])
     dropped = int(free.sum() - keep.sum())
+    if start_discs_m is not None:
+        darp_options["fixed"] = _start_discs(keep, origin, float(cell_m), starts, start_discs_m)
     part = darp_partition(keep, cells, shares, **darp_options)
 
     free_geom = env.free_geometry

@@ -54,6 +54,8 @@ __all__ = [
     "default_partition_cell_m",
     "lane_block_steps",
     "reachable_fraction",
+    "fleet_starts_ne",
+    "interior_starts_ne",
     "spread_starts_ne",
     "vehicle_seed",
     "window_exponent",
@@ -174,10 +176,18 @@ def window_exponent(option: float | str, techniques: Sequence[str]) -> float:
     return min(declared) if declared else LANE_WINDOW_EXPONENT
 
 
-def spread_starts_ne(env: Environment, count: int, margin_m: float) -> list[tuple[float, float]]:
+def spread_starts_ne(
+    env: Environment, count: int, margin_m: float, min_spacing_m: float | None = None
+) -> list[tuple[float, float]]:
     """Starts for ``count`` identical vehicles: vehicle 0 at ``env.start_ne``; the others
     evenly spaced by arc length along the free region's outer boundary inset by
-    ``margin_m``, from the point of that ring nearest the start. Every start is free."""
+    ``margin_m``, from the point of that ring nearest the start. Every start is free.
+
+    When that ring would put neighbours closer than ``min_spacing_m`` (many vehicles on a
+    small area), the starts are spread over the inset free region instead
+    (:func:`interior_starts_ne`): on a crowded ring the parts between the starts become
+    thin wedges, too narrow for the start rule (every start ``separation_m`` from the
+    other parts) and hard for DARP to keep connected."""
     if not 1 <= count <= MAX_VEHICLES:
         raise InvalidInputError("vehicles", f"must be 1 to {MAX_VEHICLES}, got {count}")
     starts = [env.start_ne]
@@ -191,11 +201,58 @@ def spread_starts_ne(env: Environment, count: int, margin_m: float) -> list[tupl
             "vehicles", f"the free region has no room {margin_m:g} m from its boundary"
         )
     ring = LineString(max(polys, key=lambda p: p.area).exterior.coords)
+    if min_spacing_m is not None and ring.length / count < min_spacing_m:
+        return interior_starts_ne(env, count, shapely.union_all(polys), margin_m)
     s0 = ring.project(Point(env.start_ne[1], env.start_ne[0]))
     for k in range(1, count):
         p = ring.interpolate((s0 + k * ring.length / count) % ring.length)
         starts.append((float(p.y), float(p.x)))
     return starts
+
+
+def interior_starts_ne(
+    env: Environment, count: int, region: Any, step_m: float
+) -> list[tuple[float, float]]:
+    """``count`` starts spread over ``region`` (the inset free region): vehicle 0 at
+    ``env.start_ne``; the others by farthest-point sampling (Gonzalez, "Clustering to
+    minimize the maximum intercluster distance", Theor. Comput. Sci. 38, 1985: each next
+    start the candidate farthest from those chosen, which keeps the closest two starts
+    at least half as far apart as the best layout could), over candidates on a grid of
+    ``step_m`` inside ``region`` (deterministic)."""
+    minx, miny, maxx, maxy = region.bounds
+    step = max(float(step_m), 1e-3)
+    xs = np.arange(minx + step / 2, maxx, step)
+    ys = np.arange(miny + step / 2, maxy, step)
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    gx, gy = gx.ravel(), gy.ravel()
+    inside = shapely.contains_xy(region, gx, gy)
+    gx, gy = gx[inside], gy[inside]
+    if gx.size < count - 1:
+        raise InvalidInputError(
+            "vehicles", f"the free region has no room for {count} starts {step:g} m apart"
+        )
+    north0, east0 = env.start_ne
+    nearest = np.hypot(gx - east0, gy - north0)
+    cx, cy = [east0], [north0]
+    for _ in range(1, count):
+        i = int(np.argmax(nearest))
+        cx.append(float(gx[i]))
+        cy.append(float(gy[i]))
+        nearest = np.minimum(nearest, np.hypot(gx - gx[i], gy - gy[i]))
+    return [env.start_ne, *((n, e) for e, n in zip(cx[1:], cy[1:], strict=True))]
+
+
+def fleet_starts_ne(
+    env: Environment, count: int, config: PlannerConfig, sensors: Sequence[Sensor],
+    separation_m: float,
+) -> list[tuple[float, float]]:  # fmt: skip
+    """The starts ``plan --vehicles`` / a mission's unplaced vehicles get: the spread ring
+    inset by the boundary offset or 1.5 partition cells (so a start's cell is free), or
+    the interior spread when the ring would put neighbours closer than
+    ``3 (separation_m + partition cell)`` (:func:`spread_starts_ne`)."""
+    cell_m = default_partition_cell_m(env, list(sensors))
+    margin_m = max(config.boundary_offset_m, 1.5 * cell_m)
+    return spread_starts_ne(env, count, margin_m, 3.0 * (float(separation_m) + cell_m))
 
 
 def reachable_fraction(grid: CoverageGrid, parts: Sequence[Polygon]) -> float:

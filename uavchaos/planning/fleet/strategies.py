@@ -34,6 +34,7 @@ from uavchaos.planning.fleet.deconfliction import (
     _QUAD_SEGS,
     check_layer_starts,
     layer_altitudes_m,
+    layer_starts_ok,
     shrink_parts,
 )
 from uavchaos.planning.fleet.deconfliction import _outer_radius_m as outer_radius_m
@@ -117,10 +118,23 @@ def _partition(fleet: Any, darp_options: Mapping[str, Any]) -> Layout:
     env, specs, dc = fleet.env, fleet.vehicles, fleet.deconfliction
     options = dict(darp_options)
     options.setdefault("seed", fleet.config.seed)
-    partition = partition_environment(
-        env, [s.start_ne for s in specs], fleet.shares, fleet.partition_cell_m, **options
-    )
+    options.setdefault("repair", True)
     starts_ne = [s.start_ne for s in specs]
+    partition = partition_environment(
+        env, starts_ne, fleet.shares, fleet.partition_cell_m, **options
+    )
+    if dc.policy == "layers" and not layer_starts_ok(partition.parts, starts_ne, dc.separation_m):
+        # a part came within the separation of another vehicle's start: DARP again, with a
+        # disc of that radius around every start fixed to its vehicle (docs/fleet.md);
+        # starts too close for the discs get the rule's own error (below)
+        try:
+            partition = partition_environment(
+                env, starts_ne, fleet.shares, fleet.partition_cell_m,
+                start_discs_m=dc.separation_m, **options,
+            )  # fmt: skip
+        except InvalidInputError:
+            check_layer_starts(partition.parts, starts_ne, dc.separation_m)
+            raise
     raw_parts = partition.parts
     for k in range(len(specs)):
         partition.vehicle_environment(k)  # a single polygon, or raise
