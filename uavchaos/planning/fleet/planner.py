@@ -201,12 +201,16 @@ def spread_starts_ne(
             "vehicles", f"the free region has no room {margin_m:g} m from its boundary"
         )
     ring = LineString(max(polys, key=lambda p: p.area).exterior.coords)
-    if min_spacing_m is not None and ring.length / count < min_spacing_m:
-        return interior_starts_ne(env, count, shapely.union_all(polys), margin_m)
     s0 = ring.project(Point(env.start_ne[1], env.start_ne[0]))
     for k in range(1, count):
         p = ring.interpolate((s0 + k * ring.length / count) % ring.length)
         starts.append((float(p.y), float(p.x)))
+    if min_spacing_m is not None:
+        pts = np.asarray(starts)
+        gaps = np.hypot(*(pts[:, None, :] - pts[None, :, :]).transpose(2, 0, 1))
+        np.fill_diagonal(gaps, np.inf)
+        if float(gaps.min()) < min_spacing_m:  # (a ring winding round obstacles, too)
+            return interior_starts_ne(env, count, shapely.union_all(polys), margin_m)
     return starts
 
 
