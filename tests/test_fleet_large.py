@@ -41,6 +41,14 @@ def _fleet(preset: str, count: int, range_m: float) -> FleetPlanner:
     return FleetPlanner(env, specs, cfg, StopCondition(max_time_s=3.0))
 
 
+def _starts(preset: str, count: int, range_m: float):
+    """(env, the fleet's starts, the partition cell) of ``count`` vehicles on ``preset``."""
+    env = get_preset(preset)
+    sensor = Sensor(range_m=range_m)
+    starts = fleet_starts_ne(env, count, PlannerConfig(seed=1), [sensor], SEPARATION_M)
+    return env, starts, default_partition_cell_m(env, [sensor])
+
+
 def test_a_roomy_ring_keeps_the_ring_starts():
     # the bench's fleets (N <= 8 on the 200 m presets) keep their boundary starts
     env = get_preset("200m-0obs")
@@ -73,11 +81,7 @@ def test_a_crowded_area_gets_interior_starts_and_a_flyable_partition(preset, cou
 
 
 def test_start_discs_fix_a_partition_that_comes_too_close_to_a_start():
-    env = get_preset("100m-5obs")
-    sensor = Sensor(range_m=1.0)
-    cfg = PlannerConfig(seed=1)
-    starts = fleet_starts_ne(env, 32, cfg, [sensor], SEPARATION_M)
-    cell_m = default_partition_cell_m(env, [sensor])
+    env, starts, cell_m = _starts("100m-5obs", 32, 1.0)
     plain = partition_environment(env, starts, [1 / 32] * 32, cell_m, seed=1)
     assert not layer_starts_ok(plain.parts, starts, SEPARATION_M)  # DARP alone: too close
     discs = partition_environment(
@@ -97,11 +101,7 @@ def test_start_discs_that_share_a_cell_are_refused_naming_the_start():
 
 
 def test_darp_repair_makes_every_part_connected_and_keeps_every_cell():
-    env = get_preset("100m-0obs")
-    sensor = Sensor(range_m=4.0)
-    cfg = PlannerConfig(seed=1)
-    starts = fleet_starts_ne(env, 32, cfg, [sensor], SEPARATION_M)
-    cell_m = default_partition_cell_m(env, [sensor])
+    env, starts, cell_m = _starts("100m-0obs", 32, 4.0)
     kw = dict(seed=1, start_discs_m=SEPARATION_M)
     raw = partition_environment(env, starts, [1 / 32] * 32, cell_m, repair=False, **kw)
     fixed = partition_environment(env, starts, [1 / 32] * 32, cell_m, repair=True, **kw)
