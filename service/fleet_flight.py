@@ -207,6 +207,7 @@ class FleetMissionFlight(Flight):
                 area_fence=self.plan.area_fence,
                 end="land" if body.end_action == "land" else "hold",
                 demux=self.plan.demux,
+                landing_spots_ne=self.plan.starts_ne,
             )
             if self._cancelled:
                 self.fleet.cancel()
@@ -324,6 +325,7 @@ class FleetMissionFlight(Flight):
                     max_area_excursion_m=0.0 if rep is None else rep.vehicle_area_excursion_m[k],
                     min_separation_m=vmin,
                     landed=False if rep is None else bool(rep.landed[k]),
+                    relocated=False if rep is None else bool(rep.relocated[k]),
                     limits=None if lim is None else lim.as_dict(),
                     **{key: v for key, v in view.items() if key != "events"},
                 )

@@ -228,6 +228,34 @@ async def fly_head_on() -> dict[str, Any]:
     return {"report": report, "seen": seen}
 
 
+async def fly_land_above() -> dict[str, Any]:
+    """Two vehicles, layers 4 m and 10 m: vehicle 0 flies 2 m north and stops; vehicle 1
+    flies south from 30 m and ends 2 m from where vehicle 0 stopped, above it. Landing
+    lowest first, vehicle 1 may not descend there: it flies to its landing spot (its
+    start) at its layer, then lands."""
+    low = straight_dynamic(speed_mps=1.0, accel_mps2=1.0, cruise_s=1.0, brake_mps2=1.0,
+                           start_ne=(10.0, 20.0), altitude_m=4.0)  # fmt: skip
+    north = straight_dynamic(speed_mps=3.0, accel_mps2=1.5, cruise_s=3.0, brake_mps2=1.5,
+                             start_ne=(0.0, 20.0), altitude_m=10.0)  # fmt: skip
+    length = north[-1].north_m  # vehicle 1 flies it southwards, ending 2 m past vehicle 0
+    top = [Sample(s.t_s, low[-1].north_m + 2.0 + length - s.north_m, s.east_m, s.down_m,
+                  -s.vn_mps, 0.0, -s.an_mps2, 0.0) for s in north]  # fmt: skip
+    homes = [(low[0].north_m, 20.0), (top[0].north_m, 20.0)]
+    area = Fence(box(0, 0, 40, 60), (), 0.0)
+    mock, drones = await mock_fleet(homes, sysid_base=41)
+    try:
+        cfg = dataclasses.replace(FLIGHT, max_accel_mps2=3.0, max_jerk_mps3=4.0)
+        flight = FleetFlight(
+            drones, [low, top], cfg, separation=SeparationConfig(5.0, 5.0), area_fence=area,
+            end="land", landing_spots_ne=homes,
+        )  # fmt: skip
+        report = await asyncio.wait_for(flight.run(), 90)
+        ends = [(d.telemetry.north_m, d.telemetry.east_m) for d in drones]
+    finally:
+        seen = await close_fleet(mock, drones)
+    return {"report": report, "seen": seen, "ends": ends, "homes": homes, "low": low}
+
+
 async def fly_shared(fp: FleetPlanner, plan: FleetPlan) -> dict[str, Any]:
     """Two vehicles on one link (``sitl_mock --shared-link``: both send to one port; the
     Drones are told apart by system id): a 6 s fleet plan, horizontal policy, 6 m/s."""
@@ -253,6 +281,7 @@ def scenarios() -> ConcurrentScenarios:
             "horizontal": lambda p=planned("horizontal", 8.0): fly_planned(*p),
             "head-on": fly_head_on,
             "shared": lambda p=planned("horizontal", 6.0, 3, 2, 6.0): fly_shared(*p),
+            "land-above": fly_land_above,
         },
         overall_timeout_s=120.0,
     )
@@ -349,6 +378,20 @@ def test_the_watch_brakes_and_holds_two_vehicles_flying_at_each_other(scenarios)
     assert co_alt >= 5.0, co_alt  # the reported positions never came closer
     assert rep.min_separation_m >= 5.0
     print(f"head-on: stopped {co_alt:.2f} m apart; tripped at {first.horizontal_m:.1f} m")
+
+
+@pytest.mark.timeout(150)
+def test_a_vehicle_above_a_landed_one_flies_to_its_start_and_lands(scenarios) -> None:
+    r = scenarios.result("land-above", timeout_s=140.0)
+    rep = r["report"]
+    assert rep.errors == [None, None], rep.errors
+    assert rep.landed == [True, True] and rep.relocated == [False, True]
+    assert r["seen"]["armed"] == [False, False]
+    # vehicle 1 landed at its start, clear of vehicle 0 (which landed where it stopped)
+    assert math.dist(r["ends"][1], r["homes"][1]) < 1.5, r["ends"]
+    assert math.dist(r["ends"][0], (r["low"][-1].north_m, 20.0)) < 1.5, r["ends"]
+    assert math.dist(r["ends"][0], r["ends"][1]) >= 5.0
+    assert rep.max_excursion_m == 0.0 and rep.max_area_excursion_m == 0.0
 
 
 @pytest.mark.timeout(150)
@@ -517,7 +560,7 @@ async def fly_cli() -> dict[str, Any]:
 def cli_run(scenarios: ConcurrentScenarios) -> ConcurrentScenarios:
     """After the flights above (their results were awaited by the tests before): the CLI
     plans in its own process, and that CPU should not land on the real-time flights."""
-    for name in ("layers", "horizontal", "head-on", "shared"):
+    for name in ("layers", "horizontal", "head-on", "shared", "land-above"):
         with contextlib.suppress(Exception):
             scenarios.result(name, timeout_s=140.0)
     return ConcurrentScenarios({"cli": fly_cli}, overall_timeout_s=120.0)

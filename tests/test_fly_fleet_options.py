@@ -244,6 +244,7 @@ def test_a_vehicle_above_a_landed_one_is_held_not_landed() -> None:
     ff.report = FleetReport(errors=[None] * 3, landed=[False] * 3)
     ff.separation = SeparationConfig(5.0, 5.0)
     ff.land_timeout_s = 1.0
+    ff.landing_spots_ne = None  # no spot to go to: held where it is
     asyncio.run(ff._land_in_layer_order())
     assert landed == [1, 0]  # lowest layer first; vehicle 2 held
     assert ff.report.landed == [True, True, False]

@@ -157,6 +157,11 @@ class VehicleFlightOut(BaseModel):
         description="its closest horizontal approach to a vehicle sharing its altitude band"
     )
     landed: bool
+    relocated: bool = Field(
+        False,
+        description="flew to its start before landing (a vehicle below was within "
+        "the separation of where its plan ended)",
+    )
     limits: dict[str, Any] | None
 
 

@@ -373,6 +373,7 @@ async def _fly(
             area_fence=fplan.area_fence,
             end="land" if args.end == "land" else "hold",
             demux=fplan.demux,
+            landing_spots_ne=fplan.starts_ne,
         )
         prog = asyncio.create_task(_progress(flight, args.quiet))
         try:
@@ -421,6 +422,7 @@ async def _fly(
             "min_separation_m": r3(rep.vehicle_min_separation_m[k]),
             "fence_events": [{**e.as_dict(), "t_s": round(e.t_s - t0, 3)} for e in r.fence_events],
             "landed": rep.landed[k],
+            "relocated": rep.relocated[k],
         }
         for k, r in enumerate(rep.reports)
     ]

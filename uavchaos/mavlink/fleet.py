@@ -67,6 +67,7 @@ from uavchaos.mavlink.streamer import (
     FlightConfig,
     FlightReport,
     OffboardFlight,
+    RestToRest,
     SampleLike,
 )
 from uavchaos.mavlink.transport import SharedLink
@@ -549,6 +550,8 @@ class FleetReport:
     vehicle_area_excursion_m: list[float] = field(default_factory=list)
     checks: int = 0
     landed: list[bool] = field(default_factory=list)
+    #: the vehicles that flew to their landing spot before landing (one below was near)
+    relocated: list[bool] = field(default_factory=list)
 
     @property
     def outcomes(self) -> list[str]:
@@ -616,6 +619,7 @@ class FleetFlight:
         end: FleetEnd = "hold",
         land_timeout_s: float = 120.0,
         demux: Any = None,
+        landing_spots_ne: Sequence[tuple[float, float]] | None = None,
     ) -> None:
         self.drones = list(drones)
         n = len(self.drones)
@@ -640,6 +644,13 @@ class FleetFlight:
         self.end = end
         self.land_timeout_s = land_timeout_s
         self._demux = demux
+        #: where a vehicle that may not land where it is goes first (the plan's starts:
+        #: the start rule keeps each clear of every other vehicle's region); None: held
+        self.landing_spots_ne = None if landing_spots_ne is None else list(landing_spots_ne)
+        if self.landing_spots_ne is not None and len(self.landing_spots_ne) != n:
+            raise InvalidInputError(
+                "landing_spots_ne", f"one per vehicle: {len(self.landing_spots_ne)} for {n}"
+            )
         self.watch = SeparationWatch(
             n, self.separation, [(c.max_accel_mps2, c.max_jerk_mps3) for c in self.configs]
         )
@@ -647,6 +658,7 @@ class FleetFlight:
         self.report.errors = [None] * n
         self.report.vehicle_area_excursion_m = [0.0] * n
         self.report.landed = [False] * n
+        self.report.relocated = [False] * n
         self._listeners: list[Any] = []
 
     # -------------------------------------------------------------- watching
@@ -738,6 +750,10 @@ class FleetFlight:
                     below.append((k, here))
                 continue
             blocker = landing_blocker(here, below, self.separation.separation_m)
+            if blocker is not None and pos is not None and await self._relocate(k, pos, below):
+                pos = self.flights[k].vehicle_position()
+                here = None if pos is None else (float(pos[0]), float(pos[1]))
+                blocker = landing_blocker(here, below, self.separation.separation_m)
             if blocker is not None:
                 # it would descend onto (or within the separation of) a vehicle below:
                 # it stays in Hold at its layer, for the operator
@@ -763,6 +779,73 @@ class FleetFlight:
                 )
             except MavlinkError as exc:
                 self.report.errors[k] = self.report.errors[k] or f"land: {exc}"
+
+    def landing_path(
+        self, k: int, pos: tuple[float, float, float],
+        below: Sequence[tuple[int, tuple[float, float]]],
+    ) -> list[Sample] | None:  # fmt: skip
+        """The straight line at vehicle ``k``'s altitude from ``pos`` to its landing spot,
+        rest to rest at its approach speed and flown acceleration, sampled at its stream
+        rate; None when there is no spot, the spot is within the separation of a vehicle
+        in ``below``, or the line leaves its fence, its geofence or the area's fence."""
+        if self.landing_spots_ne is None:
+            return None
+        spot = self.landing_spots_ne[k]
+        if landing_blocker(spot, below, self.separation.separation_m) is not None:
+            return None
+        cfg = self.configs[k]
+        line = LineString([(pos[1], pos[0]), (spot[1], spot[0])])
+        for fence in (cfg.fence, self.area_fence):
+            if fence is not None and not fence.covers(line, shrunk=False):
+                return None
+        steps = max(1, math.ceil(line.length / 0.5))
+        if cfg.geofence is not None and not all(
+            cfg.geofence(pos[0] + (spot[0] - pos[0]) * i / steps,
+                         pos[1] + (spot[1] - pos[1]) * i / steps)
+            for i in range(steps + 1)
+        ):  # fmt: skip
+            return None
+        move = RestToRest(
+            (pos[0], pos[1], pos[2]), (spot[0], spot[1], pos[2]),
+            cfg.approach_speed_mps, cfg.max_accel_mps2,
+        )  # fmt: skip
+        dt = 1.0 / cfg.rate_hz
+        out = []
+        t = 0.0
+        while True:
+            (n, e, d), (vn, ve, _), (an, ae, _) = move.state(t)
+            out.append(Sample(t, n, e, d, vn, ve, an, ae))
+            if (n, e) == (spot[0], spot[1]) and vn == 0.0 and ve == 0.0:
+                return out
+            t += dt
+
+    async def _relocate(
+        self, k: int, pos: tuple[float, float, float],
+        below: Sequence[tuple[int, tuple[float, float]]],
+    ) -> bool:  # fmt: skip
+        """Fly vehicle ``k`` at its layer to its landing spot (:meth:`landing_path`) with
+        the flight's own checks (setpoint geofence, fence on the reported state); whether
+        it got there. A failure is kept in the report's errors."""
+        path = self.landing_path(k, pos, below)
+        if path is None:
+            return False
+        flight = OffboardFlight(self.drones[k], path, self.configs[k])
+        try:
+            report = await flight.run()
+        except Exception as exc:  # noqa: BLE001 - the vehicle is then held, as without a spot
+            self.report.errors[k] = self.report.errors[k] or (
+                f"land: the move to its landing spot failed: {type(exc).__name__}: {exc}"
+            )
+            return False
+        mine = self.report.reports[k]  # the move counts as the vehicle's flight
+        mine.max_excursion_m = max(mine.max_excursion_m, report.max_excursion_m)
+        mine.fence_events.extend(report.fence_events)
+        self.report.relocated[k] = report.outcome == "completed"
+        if not self.report.relocated[k]:
+            self.report.errors[k] = self.report.errors[k] or (
+                f"land: the move to its landing spot ended {report.outcome}"
+            )
+        return self.report.relocated[k]
 
     async def run(self) -> FleetReport:
         for k, d in enumerate(self.drones):
@@ -819,4 +902,5 @@ async def fly_fleet(
         area_fence=plan.area_fence,
         end=end,
         demux=plan.demux,
+        landing_spots_ne=plan.starts_ne,
     ).run()
