@@ -205,6 +205,28 @@ async def fly_planned(fp: FleetPlanner, plan: FleetPlan) -> dict[str, Any]:
     return {"report": report, "plan": plan, "fp": fp, "seen": seen}
 
 
+async def fly_two(
+    plans: list[list[Sample]], sysid_base: int, timeout_s: float, **fleet_kw: Any
+) -> dict[str, Any]:
+    """Two hand-made plans on the mock, each vehicle at home where its plan starts, in a
+    40 x 60 m area fence, 5 m / 5 m separation: the report, the last reported modes and
+    arming, and where each vehicle stood at the end."""
+    homes = [(p[0].north_m, p[0].east_m) for p in plans]
+    area = Fence(box(0, 0, 40, 60), (), 0.0)
+    mock, drones = await mock_fleet(homes, sysid_base=sysid_base)
+    try:
+        cfg = dataclasses.replace(FLIGHT, max_accel_mps2=3.0, max_jerk_mps3=4.0)
+        flight = FleetFlight(
+            drones, plans, cfg, separation=SeparationConfig(5.0, 5.0), area_fence=area,
+            **fleet_kw,
+        )  # fmt: skip
+        report = await asyncio.wait_for(flight.run(), timeout_s)
+        ends = [(d.telemetry.north_m, d.telemetry.east_m) for d in drones]
+    finally:
+        seen = await close_fleet(mock, drones)
+    return {"report": report, "seen": seen, "ends": ends, "homes": homes}
+
+
 async def fly_head_on() -> dict[str, Any]:
     """Two vehicles at one altitude, 40 m apart, plans flying straight at each other at
     8 m/s (they would meet in the middle): the watch must brake both and hold."""
@@ -214,18 +236,7 @@ async def fly_head_on() -> dict[str, Any]:
         Sample(s.t_s, 44.0 - s.north_m, s.east_m, s.down_m, -s.vn_mps, 0.0, -s.an_mps2, 0.0)
         for s in east
     ]
-    homes = [(east[0].north_m, 20.0), (west[0].north_m, 20.0)]
-    area = Fence(box(0, 0, 40, 60), (), 0.0)
-    mock, drones = await mock_fleet(homes, sysid_base=21)
-    try:
-        cfg = dataclasses.replace(FLIGHT, max_accel_mps2=3.0, max_jerk_mps3=4.0)
-        flight = FleetFlight(
-            drones, [east, west], cfg, separation=SeparationConfig(5.0, 5.0), area_fence=area
-        )
-        report = await asyncio.wait_for(flight.run(), 60)
-    finally:
-        seen = await close_fleet(mock, drones)
-    return {"report": report, "seen": seen}
+    return await fly_two([east, west], 21, 60)
 
 
 async def fly_land_above() -> dict[str, Any]:
@@ -241,19 +252,8 @@ async def fly_land_above() -> dict[str, Any]:
     top = [Sample(s.t_s, low[-1].north_m + 2.0 + length - s.north_m, s.east_m, s.down_m,
                   -s.vn_mps, 0.0, -s.an_mps2, 0.0) for s in north]  # fmt: skip
     homes = [(low[0].north_m, 20.0), (top[0].north_m, 20.0)]
-    area = Fence(box(0, 0, 40, 60), (), 0.0)
-    mock, drones = await mock_fleet(homes, sysid_base=41)
-    try:
-        cfg = dataclasses.replace(FLIGHT, max_accel_mps2=3.0, max_jerk_mps3=4.0)
-        flight = FleetFlight(
-            drones, [low, top], cfg, separation=SeparationConfig(5.0, 5.0), area_fence=area,
-            end="land", landing_spots_ne=homes,
-        )  # fmt: skip
-        report = await asyncio.wait_for(flight.run(), 90)
-        ends = [(d.telemetry.north_m, d.telemetry.east_m) for d in drones]
-    finally:
-        seen = await close_fleet(mock, drones)
-    return {"report": report, "seen": seen, "ends": ends, "homes": homes, "low": low}
+    out = await fly_two([low, top], 41, 90, end="land", landing_spots_ne=homes)
+    return {**out, "low": low}
 
 
 async def fly_shared(fp: FleetPlanner, plan: FleetPlan) -> dict[str, Any]:
