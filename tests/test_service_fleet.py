@@ -355,6 +355,9 @@ def test_bad_fleet_input_names_the_field(tmp_path):
         assert err["loc"] == ["body", "fleet", "lane_windows"]
         err = _error(c, fleet_mission(fleet={"goal_radius_m": -1}))
         assert err["loc"][:3] == ["body", "fleet", "goal_radius_m"]
+        for bad in (5, -0.1, "steep"):
+            err = _error(c, fleet_mission(fleet={"lane_window_exponent": bad}))
+            assert err["loc"][:3] == ["body", "fleet", "lane_window_exponent"], err
         assert c.get("/v1/missions").json()["total"] == 0
 
 
