@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import math
 import pickle
 import re
@@ -97,9 +98,11 @@ def strategies() -> list[str]:
     return list(STRATEGIES)
 
 
+@functools.cache
 def family_exponent(family: str = PRIMARY) -> float:
     """The window exponent a row of ``family`` flies by default: the library's
-    ``lane_window_exponent`` (auto: the one its planner's techniques declare)."""
+    ``lane_window_exponent`` (auto: the one its planner's techniques declare). Cached:
+    every job's cache key asks for it (:func:`flown_job`)."""
     from uavchaos.bench.flight import planner_specs
     from uavchaos.planning.fleet.planner import window_exponent
     from uavchaos.planning.options import FleetOptions, defaults
@@ -725,6 +728,17 @@ def _fmt(m: tuple[float, float, float], digits: int = 0) -> str:
     return f"{f(m[0])} [{f(m[1])}, {f(m[2])}]"
 
 
+def _runs(results: dict[str, FleetRun], f: str, name: str, n: int) -> list[FleetRun]:
+    """The runs of one (field, row, N) cell of a report."""
+    return [r for r in results.values() if (r.field_name, r.planner, r.vehicles) == (f, name, n)]
+
+
+def _median(results: dict[str, FleetRun], f: str, name: str, n: int, get: Any) -> float:
+    """The median of ``get`` over that cell's runs where it is not None (nan if none)."""
+    vals = [v for v in (get(r) for r in _runs(results, f, name, n)) if v is not None]
+    return float(np.median(vals)) if vals else math.nan
+
+
 def _get(r: FleetRun, *path: str) -> float | None:
     cur: Any = r.scores
     for p in path:
@@ -736,9 +750,7 @@ def report(
     results: dict[str, FleetRun], seeds: int, fields: Sequence[str], counts: Sequence[int],
     names: Sequence[str], window_s: float, elapsed_s: float,
 ) -> str:  # fmt: skip
-    def runs(f: str, name: str, n: int) -> list[FleetRun]:
-        return [r for r in results.values()
-                if (r.field_name, r.planner, r.vehicles) == (f, name, n)]  # fmt: skip
+    runs = functools.partial(_runs, results)
 
     chaotic = primary_names(names)
     every_chaotic = [p for p in names if parse_planner(p) is not None]
@@ -988,9 +1000,7 @@ def strategy_choice(
             for fig, (get, larger) in figs.items():
                 meds = {}
                 for p in chaotic:
-                    rs = [r for r in results.values()
-                          if (r.field_name, r.planner, r.vehicles) == (f, p, n)]  # fmt: skip
-                    vals = [get(r) for r in rs]
+                    vals = [get(r) for r in _runs(results, f, p, n)]
                     meds[p] = _q(vals, inf_missing=fig.startswith("time"))[0]
                 ok = {p: v for p, v in meds.items() if not math.isnan(v)}
                 if not ok:
@@ -1041,11 +1051,7 @@ def figures(results: dict[str, FleetRun], fields: Sequence[str], counts: Sequenc
     fig_dir.mkdir(parents=True, exist_ok=True)
     out = []
 
-    def med(f: str, name: str, n: int, get: Any) -> float:
-        vals = [get(r) for r in results.values()
-                if (r.field_name, r.planner, r.vehicles) == (f, name, n)]  # fmt: skip
-        vals = [v for v in vals if v is not None]
-        return float(np.median(vals)) if vals else math.nan
+    med = functools.partial(_median, results)
 
     fig, axes = plt.subplots(1, len(fields), figsize=(4.5 * len(fields), 4), squeeze=False)
     for ax, f in zip(axes[0], fields, strict=True):
@@ -1110,11 +1116,7 @@ def frontier(results: dict[str, FleetRun], fields: Sequence[str], counts: Sequen
 
     tau = f"{TAUS_S[0]:g}"
 
-    def med(f: str, name: str, n: int, get: Any) -> float:
-        vals = [get(r) for r in results.values()
-                if (r.field_name, r.planner, r.vehicles) == (f, name, n)]  # fmt: skip
-        vals = [v for v in vals if v is not None]
-        return float(np.median(vals)) if vals else math.nan
+    med = functools.partial(_median, results)
 
     # the rows kept for the reader (fixed windows, an earlier window exponent) left out
     shown = [n for n in names if FIXED not in n and _EXPONENT.search(n) is None]
@@ -1183,8 +1185,7 @@ def exponent_choice(
     case that never reaches 90 % counts as infinitely slow)."""
 
     def med(f: str, name: str, n: int) -> float:
-        return _q([r.first_lap_s for r in results.values()
-                   if (r.field_name, r.planner, r.vehicles) == (f, name, n)])[0]  # fmt: skip
+        return _q([r.first_lap_s for r in _runs(results, f, name, n)])[0]
 
     table: dict[float, tuple[int, int, float]] = {}
     for p in exponents:
@@ -1213,9 +1214,7 @@ def _exponent_table(
 ) -> str:  # fmt: skip
     """Time to 90 % per (field, N) and exponent, with the goal, for ``family``."""
 
-    def runs(f: str, name: str, n: int) -> list[FleetRun]:
-        return [r for r in results.values()
-                if (r.field_name, r.planner, r.vehicles) == (f, name, n)]  # fmt: skip
+    runs = functools.partial(_runs, results)
 
     rows = []
     for f in fields:
