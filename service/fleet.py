@@ -63,11 +63,7 @@ def _fleet_planner(inputs: Any) -> FleetPlanner:
             inputs.config,
             inputs.stop,
             deconfliction=fleet.deconfliction,
-            strategy=fleet.options.strategy,
-            goal_radius_m=fleet.options.goal_radius_m,
-            goal_rule=fleet.options.goal_rule,
-            lane_windows=fleet.options.lane_windows,
-            lane_window_exponent=fleet.options.lane_window_exponent,
+            **fleet.options.model_dump(),  # every FleetOptions field, as the CLI passes them
         )
     except InvalidInputError as exc:
         raise request_error(exc, fleet.start_fields) from None
