@@ -39,9 +39,10 @@ Pure link layer (asyncio, no I/O beyond the MAVLink connections): the CLI
   vehicle switches to its Hold mode when its plan ends; ``end="land"`` then lands them
   one at a time from the lowest layer up (each waits for the one before to disarm), so
   a descending vehicle never passes through a layer still flown; a vehicle standing
-  within ``separation_m`` of one lower in that order (:func:`landing_blocker`) is not
-  landed but left in Hold at its layer, with an error (the fleet's outcome is then not
-  ``completed``).
+  within ``separation_m`` of one lower in that order (:func:`landing_blocker`) first
+  flies at its layer to its landing spot (``landing_spots_ne``, the plan's starts) when a
+  straight line inside its fences leads there, and lands there; otherwise it is left in
+  Hold at its layer, with an error (the fleet's outcome is then not ``completed``).
 """
 
 from __future__ import annotations

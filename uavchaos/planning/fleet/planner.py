@@ -150,6 +150,7 @@ def lane_block_steps(
     if area_m2 <= 0 or region_m2 >= area_m2:
         return int(block_steps)
     share = max(region_m2, 0.0) / area_m2
+    # the square root as before the exponent (plans of p = 0.5 stay bit for bit the same)
     scale = math.sqrt(share) if exponent == 0.5 else share ** float(exponent)
     return max(1, round(int(block_steps) * scale))
 
@@ -237,13 +238,12 @@ def interior_starts_ne(
         )
     north0, east0 = env.start_ne
     nearest = np.hypot(gx - east0, gy - north0)
-    cx, cy = [east0], [north0]
+    starts = [env.start_ne]
     for _ in range(1, count):
         i = int(np.argmax(nearest))
-        cx.append(float(gx[i]))
-        cy.append(float(gy[i]))
+        starts.append((float(gy[i]), float(gx[i])))
         nearest = np.minimum(nearest, np.hypot(gx - gx[i], gy - gy[i]))
-    return [env.start_ne, *((n, e) for e, n in zip(cx[1:], cy[1:], strict=True))]
+    return starts
 
 
 def fleet_starts_ne(
